@@ -51,6 +51,7 @@ log = logging.getLogger(__name__)
 ON, BEHIND, FRONT = 0, 1, 2
 CHUNK = 4_000_000
 PIXEL_CHUNK = 1_000_000
+COUNT_CHUNK = 16_000_000
 STEP_SAMPLE = 1_000_000
 MIN_WALL_DISTANCE_M = 0.3
 MIN_WALL_COS = 0.15
@@ -123,13 +124,21 @@ def estimate_step_deg(points: NDArray[np.float64], scanner: NDArray[np.float64],
         crow = np.clip((90.0 - el).astype(np.int64), 0, 179)
         ccol = np.clip((az + 180.0).astype(np.int64), 0, 359)
         coarse[crow * 360 + ccol] = True
-    n_dirs = len(np.unique(np.concatenate(keys))) * stride if keys else 0
+    n_dirs = _count_distinct(np.concatenate(keys)) * stride if keys else 0
     rows = np.flatnonzero(coarse) // 360
     el_c = np.radians(90.0 - (rows + 0.5))
     solid = float(np.sum(np.cos(el_c))) * np.radians(1.0) ** 2
     if n_dirs < 10 or solid <= 0:
         return 0.1
     return float(np.degrees(np.sqrt(solid / n_dirs)))
+
+
+def _count_distinct(values: NDArray[np.int64], /) -> int:
+    """Number of distinct values (a sort: numpy's hash-based ``unique`` is slower here)."""
+    if len(values) == 0:
+        return 0
+    s = np.sort(values)
+    return 1 + int(np.count_nonzero(s[1:] != s[:-1]))
 
 
 def auto_deg_per_px(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
@@ -155,8 +164,12 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     r_up, r_dn = np.clip(row - 1, 0, h - 1), np.clip(row + 1, 0, h - 1)
     c_l, c_r = np.mod(col - 1, w), np.mod(col + 1, w)
     ring = [row * w + col, row * w + c_r, row * w + c_l, r_dn * w + col, r_up * w + col]
-    needed = np.unique(np.concatenate(ring))
     lut = np.full(h * w + 1, -1, dtype=np.int64)  # spare last slot for pixel -1
+    mark = np.zeros(h * w, dtype=bool)
+    for p in ring:
+        mark[p] = True
+    needed = np.flatnonzero(mark)  # sorted, as np.unique would give
+    del mark
     lut[needed] = np.arange(len(needed))
     acc = np.zeros((4, len(needed)))
     for start in range(0, len(points), CHUNK):
@@ -337,29 +350,6 @@ def _longest_run(u: NDArray[np.float64], *, gap: float) -> tuple[float, float]:
 
 # --------------------------------------------------------------------------- pixels
 
-def _wall_hits(walls: list[Wall], dirs: NDArray[np.float64]) -> tuple[NDArray[np.int64],
-                                                                       NDArray[np.float64]]:
-    """For unit directions (K, 3): index of the first wall crossed within its extent, and
-    the range there (``-1`` / ``inf`` where none)."""
-    best_t = np.full(len(dirs), np.inf)
-    best_k = np.full(len(dirs), -1, dtype=np.int64)
-    dz = dirs[:, 2]
-    for k, w in enumerate(walls):
-        denom = dirs @ w.normal
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = w.c / denom
-        ok = (denom < -1e-9) & (t > 0)
-        t_ok = np.where(ok, t, 0.0)
-        u = t_ok * (dirs @ w.u_axis)  # the hit's coordinates without a (K, 3) array
-        z = t_ok * dz
-        ok &= (u >= w.u_range[0]) & (u <= w.u_range[1])
-        ok &= (z >= w.z_range[0]) & (z <= w.z_range[1])
-        better = ok & (t < best_t)
-        best_t[better] = t[better]
-        best_k[better] = k
-    return best_k, best_t
-
-
 def _pixel_dirs(proj: Projection, flat: NDArray[np.int64], du: float = 0.5,
                 dv: float = 0.5) -> NDArray[np.float64]:
     rows, cols = np.divmod(flat, proj.width)
@@ -376,7 +366,7 @@ class _Classes:
     through: NDArray[np.bool_]
     front: NDArray[np.bool_]
     on_px: NDArray[np.bool_]
-    counts: NDArray[np.int32]  # (3, h*w): points per class (on, behind, front) and pixel
+    n_behind: NDArray[np.int32]  # points behind their pixel's wall, per pixel
 
     def image(self) -> NDArray[np.int8]:
         """0 = no wall or unknown, 1 on, 2 through, 3 occluded."""
@@ -387,15 +377,53 @@ class _Classes:
         return img
 
 
-def _add_counts(counts: NDArray[np.int32], pix: NDArray[np.int64], cls: NDArray[np.int8], *,
-                sign: int) -> None:
-    """Add (or take away) points to the per-class pixel counts, one class at a time so
-    the bincount temporaries stay pixel-sized, not three times that."""
-    npx = counts.shape[1]
-    for k in (ON, BEHIND, FRONT):
-        sel = cls == k
+def _class_count(pixel: NDArray[np.int32], cls: NDArray[np.int8], k: int, npx: int,
+                 ) -> NDArray[np.int32]:
+    """Points of class ``k`` per pixel, scattered in place (``np.add.at``) from the
+    points of that class only, 16 M points at a time: no image-sized temporaries."""
+    out = np.zeros(npx, dtype=np.int64)  # add.at into int32 takes a slow casting path
+    for start in range(0, len(cls), COUNT_CHUNK):
+        sel = cls[start:start + COUNT_CHUNK] == k
         if sel.any():
-            counts[k] += sign * np.bincount(pix[sel], minlength=npx).astype(np.int32)
+            np.add.at(out, pixel[start:start + COUNT_CHUNK][sel].astype(np.intp), 1)
+    return out.astype(np.int32)
+
+
+def _pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
+    """Index of the first wall each pixel's centre ray crosses within the wall's extent
+    (-1: none).
+
+    Walls are vertical, so for pixel (row, col) with elevation ``e`` and azimuth ``a``
+    the ray meets wall ``n . x = c`` at ``t = c / (cos e * g(a))`` with
+    ``g(a) = n_x cos a + n_y sin a``; the hit's ``u`` coordinate ``c * q(a) / g(a)``
+    depends on the column alone and its height ``t sin e`` is separable too. Each wall
+    is therefore traced only over the columns whose ``u`` lies on it, in blocks of
+    columns, with no per-pixel direction vectors.
+    """
+    h, w = proj.height, proj.width
+    best_k = np.full((h, w), -1, dtype=np.int16)  # at most max_planes walls
+    if not walls:
+        return best_k.reshape(-1)
+    el = np.radians(90.0 - (np.arange(h) + 0.5) * proj.deg_per_px)
+    az = np.radians(-180.0 + (np.arange(w) + 0.5) * proj.deg_per_px)
+    cos_el, sin_el, cos_az, sin_az = np.cos(el), np.sin(el), np.cos(az), np.sin(az)
+    best_t = np.full((h, w), np.inf)
+    block = max(1, PIXEL_CHUNK // h)
+    for k, wl in enumerate(walls):
+        g = wl.normal[0] * cos_az + wl.normal[1] * sin_az
+        q = wl.u_axis[0] * cos_az + wl.u_axis[1] * sin_az
+        cols = np.flatnonzero(g < -1e-9)  # rays that run towards the wall's face
+        u = wl.c * q[cols] / g[cols]
+        cols = cols[(u >= wl.u_range[0]) & (u <= wl.u_range[1])]
+        for start in range(0, len(cols), block):
+            cc = cols[start:start + block]
+            t = wl.c / (cos_el[:, None] * g[None, cc])  # (h, len(cc)), > 0: c, g < 0
+            z = t * sin_el[:, None]
+            cur = best_t[:, cc]
+            better = (z >= wl.z_range[0]) & (z <= wl.z_range[1]) & (t < cur)
+            best_t[:, cc] = np.where(better, t, cur)
+            best_k[:, cc] = np.where(better, np.int16(k), best_k[:, cc])
+    return best_k.reshape(-1)
 
 
 def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Projection,
@@ -407,12 +435,6 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
     classified again."""
     n = points.shape[0]
     npx = proj.height * proj.width
-    pix_wall = np.full(npx, -1, dtype=np.int16)  # at most max_planes walls
-    if walls:
-        # Pixels in blocks of 1 M: the per-wall ray temporaries stay around 100 MB.
-        for start in range(0, npx, PIXEL_CHUNK):
-            flat = np.arange(start, min(start + PIXEL_CHUNK, npx), dtype=np.int64)
-            pix_wall[start:start + len(flat)] = _wall_hits(walls, _pixel_dirs(proj, flat))[0]
     changed: NDArray[np.bool_] | None = None
     if previous is not None and kept is not None:
         old = previous.pix_wall
@@ -421,17 +443,15 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
         lut[0] = -1  # lut[k + 1]: the new index of old wall k, -2 if dropped
         for k_new, k_old in enumerate(kept):
             lut[k_old + 1] = k_new
-        changed = np.append(lut[old + 1] != pix_wall, False)  # spare slot for pixel -1
+        pix_wall = _pixel_walls(proj, walls)
+        changed = np.append(lut[old.astype(np.int64) + 1] != pix_wall, False)  # slot for -1
         cls = previous.point_cls.copy()
     else:
+        pix_wall = _pixel_walls(proj, walls)
         cls = np.full(n, -1, dtype=np.int8)
     # Per point: class relative to its pixel's first wall, from its own ray.
     normals = np.array([wl.normal for wl in walls]) if walls else np.zeros((0, 3))
     cs = np.array([wl.c for wl in walls]) if walls else np.zeros(0)
-    # Counts per pixel and class (one bincount over pixel * 3 + class), kept up to date
-    # in the same pass: on a re-run only the re-classified points change them.
-    counts = (previous.counts.copy() if changed is not None and previous is not None
-              else np.zeros((3, npx), dtype=np.int32))
     for start in range(0, n, CHUNK):
         stop = min(start + CHUNK, n)
         pix = proj.pixel[start:stop].astype(np.int64)
@@ -439,9 +459,6 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
             redo = changed[pix]
             if not redo.any():
                 continue
-            old_c = cls[start:stop][redo]
-            old_ok = old_c >= 0
-            _add_counts(counts, pix[redo][old_ok], old_c[old_ok], sign=-1)
             cls[start:stop][redo] = -1
         wk = np.where(pix >= 0, pix_wall[np.maximum(pix, 0)], -1)
         sel = np.flatnonzero((wk >= 0) & redo) if changed is not None else np.flatnonzero(wk >= 0)
@@ -463,8 +480,8 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
         c[dr > params.behind_m] = BEHIND
         c[dr < -params.front_m] = FRONT
         cls[start + sel] = c
-        _add_counts(counts, pix[sel], c, sign=1)
-    n_behind, n_front = counts[BEHIND], counts[FRONT]
+    n_behind = _class_count(proj.pixel, cls, BEHIND, npx)
+    n_front = _class_count(proj.pixel, cls, FRONT, npx)
     n_all = proj.count.reshape(-1)
     on_wall = pix_wall >= 0
     through = on_wall & (((n_all > 0) & (n_behind > params.through_fraction * n_all))
@@ -472,7 +489,7 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
     front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
     on_px = on_wall & (n_all > 0) & ~through & ~front
     return _Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
-                    front=front, on_px=on_px, counts=counts)
+                    front=front, on_px=on_px, n_behind=n_behind)
 
 
 def _wall_openings(k: int, wall: Wall, proj: Projection, cl: _Classes, cls_img: NDArray[np.int8],
@@ -567,30 +584,9 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         report(0.6)
 
     # First-surface range and intensity per pixel (points not behind a wall), for the
-    # reflection test; chunked, no copy of the cloud.
-    n_first = np.zeros(npx, dtype=np.float32)
-    sum_first = np.zeros(npx, dtype=np.float32)
-    sum_i = np.zeros(npx, dtype=np.float32) if intensity is not None else None
-    for start in range(0, len(points), CHUNK):
-        pix = proj.pixel[start:start + CHUNK].astype(np.int64)
-        keep = (pix >= 0) & (cl.point_cls[start:start + CHUNK] != BEHIND)
-        block = points[start:start + CHUNK]
-        dx = block[keep, 0] - scanner[0]
-        dy = block[keep, 1] - scanner[1]
-        dz = block[keep, 2] - scanner[2]
-        rng_keep = np.sqrt(dx * dx + dy * dy + dz * dz)
-        del dx, dy, dz
-        n_first += np.bincount(pix[keep], minlength=npx)
-        sum_first += np.bincount(pix[keep], weights=rng_keep, minlength=npx)
-        if sum_i is not None and intensity is not None:
-            sum_i += np.bincount(pix[keep], minlength=npx, weights=np.asarray(
-                intensity[start:start + CHUNK], dtype=np.float64)[keep])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        first_range = np.where(n_first > 0, sum_first / np.maximum(n_first, 1),
-                               np.nan).astype(np.float32)
-        first_intensity = (np.where(n_first > 0, sum_i / np.maximum(n_first, 1),
-                                    np.nan).astype(np.float32) if sum_i is not None else None)
-    del n_first, sum_first, sum_i
+    # reflection test: the projection's per-bin sums less those of the behind-points.
+    first_range, first_intensity = _first_surface(points, scanner, proj, cl,
+                                                  intensity=intensity)
     # Floor and ceiling heights from every 16th point are as good as from all of them.
     z_rel = points[::16, 2][proj.pixel[::16] >= 0] - scanner[2]
     z_floor, z_ceil = np.percentile(z_rel, [0.5, 99.5])
@@ -629,6 +625,83 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     images = {"through": (cl.through.reshape(h, w) * 255).astype(np.uint8),
               "on": (cl.on_px.reshape(h, w) * 255).astype(np.uint8), "openings": vis}
     return openings, walls, images
+
+
+def _first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
+                   proj: Projection, cl: _Classes, /, *,
+                   intensity: NDArray[np.floating] | None,
+                   ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
+    """Mean range and intensity per pixel of the points that are not behind a wall (NaN
+    where there are none).
+
+    All points' sums come from the projection (``mean * count``); only the behind-points'
+    sums are accumulated here, in one chunked pass over them, so the cloud is not read
+    again. A projection made without its mean (or mean intensity) costs one more pass.
+    Without ``intensity`` the intensity is None.
+    """
+    npx = proj.height * proj.width
+    n_all = proj.count.reshape(-1)
+    have_r = proj.mean.size == npx
+    have_i = intensity is None or proj.intensity_mean is not None
+    all_r = all_i = None
+    if not (have_r and have_i):  # a projection made without them: one more pass
+        all_r, all_i = _pixel_sums(points, scanner, proj.pixel, None, npx,
+                                   intensity=None if have_i else intensity)
+    behind_r, behind_i = _pixel_sums(points, scanner, proj.pixel, cl.point_cls == BEHIND,
+                                     npx, intensity=intensity)
+    n_first = n_all - cl.n_behind
+    safe = np.maximum(n_first, np.int32(1))
+    none = n_first == 0
+    del n_first
+
+    def mean_of_first(total: NDArray[np.float64], behind: NDArray[np.float64],
+                      ) -> NDArray[np.float32]:
+        behind -= total
+        behind /= safe
+        np.negative(behind, out=behind)
+        behind[none] = np.nan
+        return behind.astype(np.float32)
+
+    total_r = proj.mean.reshape(-1) * n_all if have_r else all_r
+    assert total_r is not None
+    first_range = mean_of_first(total_r, behind_r)
+    del total_r
+    del behind_r
+    first_intensity = None
+    if intensity is not None and behind_i is not None:
+        total_i = (proj.intensity_mean.reshape(-1) * n_all
+                   if proj.intensity_mean is not None else all_i)
+        assert total_i is not None
+        first_intensity = mean_of_first(total_i, behind_i)
+    return first_range, first_intensity
+
+
+def _pixel_sums(points: NDArray[np.float64], scanner: NDArray[np.float64],
+                pixel: NDArray[np.int32], mask: NDArray[np.bool_] | None, npx: int, /, *,
+                intensity: NDArray[np.floating] | None,
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Per-pixel sums of range (and of intensity, when given) over the points in
+    ``mask`` (all valid points when None), in chunks of ``COUNT_CHUNK`` points."""
+    sum_r = np.zeros(npx, dtype=np.float64)
+    sum_i = np.zeros(npx, dtype=np.float64) if intensity is not None else None
+    for start in range(0, len(points), COUNT_CHUNK):
+        stop = min(start + COUNT_CHUNK, len(points))
+        pix = pixel[start:stop]
+        sel = np.flatnonzero(pix >= 0 if mask is None else mask[start:stop])
+        if len(sel) == 0:
+            continue
+        pix = pix[sel].astype(np.intp)
+        block = points[start:stop]
+        dx = block[sel, 0] - scanner[0]
+        dy = block[sel, 1] - scanner[1]
+        dz = block[sel, 2] - scanner[2]
+        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+        del dx, dy, dz
+        np.add.at(sum_r, pix, r)
+        del r
+        if sum_i is not None and intensity is not None:
+            np.add.at(sum_i, pix, np.asarray(intensity[start:stop], dtype=np.float64)[sel])
+    return sum_r, sum_i
 
 
 def _opening_from_pixels(proj: Projection, wall: Wall, k: int, comp: NDArray[np.int64], *,

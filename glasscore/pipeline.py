@@ -51,14 +51,22 @@ class _Progress:
 
 
 def project_for(points: NDArray[np.float64], scanner: NDArray[np.float64], params: Params, /,
-                *, progress: Callable[[float], None] | None = None) -> Projection:
+                *, progress: Callable[[float], None] | None = None,
+                intensity: NDArray[np.floating] | None = None) -> Projection:
     """The projection stage with the grid the settings ask for: fixed ``deg_per_px``, or
-    estimated from the scan's own angular sampling with ``auto_resolution``."""
+    estimated from the scan's own angular sampling with ``auto_resolution``.
+
+    The thesis method computes the variance in two passes, as the thesis does; the
+    openings method needs it only for its diagnostic images and takes it from one pass,
+    with the per-bin mean intensity (its reflection test compares ghosts with it)."""
     deg = params.projection.deg_per_px
     if params.projection.auto_resolution:
         deg = auto_deg_per_px(points, scanner,
                               points_per_px=params.projection.auto_points_per_px)
         log.info("scan sampling gives a grid of %.3f deg/px", deg)
+    if params.pipeline.method is Method.OPENINGS:
+        return project(points, scanner, deg_per_px=deg, progress=progress,
+                       intensity=intensity, two_pass=False)
     return project(points, scanner, deg_per_px=deg, progress=progress)
 
 
@@ -101,7 +109,7 @@ def detect(points: Any, /, *, scanner: Any, params: Params | None = None,
     n = pts.shape[0]
 
     with prog.stage("projection") as rep:
-        proj = project_for(pts, s, p, progress=rep)
+        proj = project_for(pts, s, p, progress=rep, intensity=intensity)
     if p.pipeline.method is Method.OPENINGS:
         return _detect_openings(pts, s, proj, p, prog, intensity)
 
@@ -196,10 +204,12 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
         _, imgs = find_candidates(proj.variance, image=p.image, clahe_p=p.clahe, canny=p.canny,
                                   closing=p.closing, contours=p.contours)
     variance32 = proj.variance.astype(np.float32)
-    proj.release_statistics()  # the openings method needs counts and bins, not these
+    # The openings method needs counts, bins and the means (for first-surface ranges).
+    proj.release_statistics(keep_mean=True)
     with prog.stage("openings") as rep:
         openings, walls, oimgs = detect_openings(pts, s, proj, params=p.openings,
                                                  intensity=intensity, report=rep)
+    proj.release_statistics()
     candidates = [to_candidate(op, i) for i, op in enumerate(openings, start=1)]
     window_id = np.zeros(n, dtype=np.int32)
     candidate_id = np.zeros(n, dtype=np.int32)

@@ -15,7 +15,9 @@ recomputed in float64 in the second pass rather than stored), so no
 per-bin lists are built and memory stays bounded on 40-million-point scans. The first
 pass bins a chunk in one vectorised sweep over contiguous coordinate columns, in place
 (:func:`_bin_chunk`); the chunk size fixes the order of the floating-point sums, so it
-is part of the result and stays at 4 M points.
+is part of the result and stays at 4 M points. The ``physics`` preset, which uses the
+variance only for its diagnostic images, takes it from one pass (``two_pass=False``) and
+also keeps the per-bin mean intensity.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ class Projection:
     count : ndarray of shape (height, width), int32
     mean : ndarray of shape (height, width), float64, metres
     variance : ndarray of shape (height, width), float64, m²; 0 where count < 2
+    intensity_mean : ndarray of shape (height, width), float64, or None
+        Mean intensity per bin (0 where empty), when :func:`project` was given one.
     """
 
     deg_per_px: float
@@ -49,12 +53,16 @@ class Projection:
     count: NDArray[np.int32]
     mean: NDArray[np.float64]
     variance: NDArray[np.float64]
+    intensity_mean: NDArray[np.float64] | None = None
 
-    def release_statistics(self) -> None:
-        """Drop the per-bin mean and variance images (about 200 MB at 40 M points) once
-        a caller is done with them; ``count`` and ``pixel`` stay."""
-        self.mean = _empty_image()
+    def release_statistics(self, *, keep_mean: bool = False) -> None:
+        """Drop the per-bin statistics images (about 100 MB each at 40 M points) once
+        a caller is done with them; ``count`` and ``pixel`` stay, and ``mean`` and
+        ``intensity_mean`` too with ``keep_mean``."""
         self.variance = _empty_image()
+        if not keep_mean:
+            self.mean = _empty_image()
+            self.intensity_mean = None
 
 
 def _empty_image() -> NDArray[np.float64]:
@@ -155,7 +163,9 @@ def _bin_chunk(block: NDArray[np.float64], scanner: NDArray[np.float64], deg_per
 
 def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
             deg_per_px: float,
-            progress: Callable[[float], None] | None = None) -> Projection:
+            progress: Callable[[float], None] | None = None,
+            intensity: NDArray[np.floating] | None = None,
+            two_pass: bool = True) -> Projection:
     """Bin points by direction from the scanner and compute per-bin range statistics.
 
     Parameters
@@ -166,11 +176,21 @@ def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
         Bin size in degrees.
     progress : callable, optional
         Called with the fraction done (0..1).
+    intensity : ndarray of shape (N,), optional
+        When given, its per-bin mean is kept as ``intensity_mean``.
+    two_pass : bool
+        True (the thesis preset): the variance is the mean squared deviation from the
+        bin's mean, in a second pass over the cloud. False: one pass, the variance from
+        the sums of range and squared range (``E[r²] - E[r]²``, clipped at 0). In float64
+        with ranges below a few hundred metres the two agree to about 1e-10 m², far below
+        the image's 8-bit steps; the second pass costs as much as the first.
     """
     height, width = grid_shape(deg_per_px)
     n = points.shape[0]
-    npx = height * width
     scanner = np.asarray(scanner, dtype=np.float64)
+    if not two_pass:
+        return _project_one_pass(points, scanner, deg_per_px, progress, intensity)
+    npx = height * width
     pixel = np.empty(n, dtype=np.int32)
     count = np.zeros(npx, dtype=np.int64)
     sum_r = np.zeros(npx, dtype=np.float64)
@@ -217,3 +237,54 @@ def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
         count=count.reshape(height, width).astype(np.int32),
         mean=mean.reshape(height, width), variance=variance.reshape(height, width),
     )
+
+
+def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
+                      deg_per_px: float, progress: Callable[[float], None] | None,
+                      intensity: NDArray[np.floating] | None) -> Projection:
+    """:func:`project` with ``two_pass=False``.
+
+    The sums are scattered in place (``np.add.at``) into image-sized accumulators that
+    then become the results: a bincount per chunk and statistic would allocate, fill and
+    add an image-sized array each time, which costs more than the scatter itself.
+    """
+    height, width = grid_shape(deg_per_px)
+    n = points.shape[0]
+    npx = height * width
+    pixel = np.empty(n, dtype=np.int32)
+    count = np.zeros(npx, dtype=np.int32)
+    one = np.int32(1)  # an int32 operand keeps add.at on its fast path
+    sum_r = np.zeros(npx, dtype=np.float64)
+    sum_sq = np.zeros(npx, dtype=np.float64)
+    sum_i = None if intensity is None else np.zeros(npx, dtype=np.float64)
+    for start in range(0, n, CHUNK):
+        stop = min(start + CHUNK, n)
+        pix, r, ok = _bin_chunk(points[start:stop], scanner, deg_per_px, height, width)
+        pixel[start:stop] = pix
+        if ok is not None:
+            pix, r = pix[ok], r[ok]
+        np.add.at(count, pix, one)
+        np.add.at(sum_r, pix, r)
+        r *= r
+        np.add.at(sum_sq, pix, r)
+        if sum_i is not None and intensity is not None:
+            block_i = np.asarray(intensity[start:stop], dtype=np.float64)
+            np.add.at(sum_i, pix, block_i if ok is None else block_i[ok])
+        del pix, r
+        if progress is not None:
+            progress(stop / max(n, 1))
+    # In place: the sums become the means (0 where a bin is empty, as its sums are).
+    safe = np.maximum(count, one)
+    mean = np.divide(sum_r, safe, out=sum_r)
+    if sum_i is not None:
+        np.divide(sum_i, safe, out=sum_i)
+    variance = np.divide(sum_sq, safe, out=sum_sq)
+    del safe
+    variance -= np.square(mean)
+    np.maximum(variance, 0.0, out=variance)
+    variance[count < 2] = 0.0
+    return Projection(
+        deg_per_px=deg_per_px, height=height, width=width, pixel=pixel,
+        count=count.reshape(height, width), mean=mean.reshape(height, width),
+        variance=variance.reshape(height, width),
+        intensity_mean=None if sum_i is None else sum_i.reshape(height, width))

@@ -34,8 +34,12 @@ from tests.glasscore.synthetic import scan_hole_room
 
 
 def reference_project(points: np.ndarray, scanner: np.ndarray, /, *, deg_per_px: float,
-                      progress: Any = None) -> Projection:
-    """The projection before the fast path: two chunked passes, plain numpy."""
+                      progress: Any = None, intensity: Any = None,
+                      two_pass: bool = True) -> Projection:
+    """The projection before the fast path: two chunked passes, plain numpy.
+
+    It always computes the variance in two passes and keeps no mean intensity (the
+    openings method then sums the intensities itself, the plain way)."""
     height, width = grid_shape(deg_per_px)
     n, npx = points.shape[0], height * width
     pixel = np.empty(n, dtype=np.int32)
@@ -122,6 +126,95 @@ def test_projection_variance_matches_np_var_per_bin(room):
     np.testing.assert_allclose(proj.variance.reshape(-1)[bins], var, rtol=1e-8, atol=1e-14)
     np.testing.assert_allclose(proj.mean.reshape(-1)[bins], mean, rtol=1e-12)
     assert int(proj.count.sum()) == int(ok.sum())
+
+
+@pytest.mark.parametrize("chunk", [4_000_000, 7_919], ids=["one-chunk", "many-chunks"])
+def test_one_pass_projection_matches_reference(room, monkeypatch, chunk):
+    """The openings method's one-pass projection: same bins and counts, means to
+    rounding, variances to 1e-10 m² (E[r²] - E[r]²), intensity means as np.mean."""
+    pts, s = room
+    monkeypatch.setattr(projection, "CHUNK", chunk)
+    inten = np.random.default_rng(3).random(len(pts)).astype(np.float32)
+    fast = projection.project(pts, s, deg_per_px=0.4, intensity=inten, two_pass=False)
+    ref = reference_project(pts, s, deg_per_px=0.4)
+    assert np.array_equal(fast.pixel, ref.pixel)
+    assert np.array_equal(fast.count, ref.count) and fast.count.dtype == np.int32
+    np.testing.assert_allclose(fast.mean, ref.mean, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(fast.variance, ref.variance, rtol=0, atol=1e-10)
+    assert np.all(fast.variance >= 0) and np.all(fast.variance[ref.count < 2] == 0)
+    ok = ref.pixel >= 0
+    want = np.bincount(ref.pixel[ok], weights=inten[ok].astype(np.float64),
+                       minlength=ref.count.size) / np.maximum(ref.count.reshape(-1), 1)
+    assert fast.intensity_mean is not None
+    np.testing.assert_allclose(fast.intensity_mean.reshape(-1), want, rtol=1e-12, atol=1e-15)
+
+
+def _reference_pixel_walls(proj: Projection, walls: list[Any]) -> np.ndarray:
+    """First wall along each pixel's centre ray, one 3-D ray per pixel (the plain way)."""
+    rows, cols = np.divmod(np.arange(proj.height * proj.width), proj.width)
+    dirs = projection.direction_of(cols + 0.5, rows + 0.5, proj.deg_per_px)
+    best_t = np.full(len(dirs), np.inf)
+    best_k = np.full(len(dirs), -1)
+    for k, w in enumerate(walls):
+        denom = dirs @ w.normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = w.c / denom
+            hit = dirs * t[:, None]
+        ok = (denom < -1e-9) & (t > 0)
+        u = hit @ w.u_axis
+        ok &= (u >= w.u_range[0]) & (u <= w.u_range[1])
+        ok &= (hit[:, 2] >= w.z_range[0]) & (hit[:, 2] <= w.z_range[1])
+        better = ok & (t < best_t)
+        best_t[better], best_k[better] = t[better], k
+    return best_k
+
+
+def test_pixel_walls_match_per_pixel_rays(office):
+    """Tracing walls over separable rows and columns finds each pixel's first wall as
+    per-pixel 3-D rays do (a pixel ray may graze a wall's edge within rounding)."""
+    pts, s, inten = office
+    params = get_preset("physics")
+    proj = glasscore.pipeline.project_for(pts, s, params, intensity=inten)
+    rows = proj.pixel >= 0
+    normals = glasscore.openings.sample_normals(pts, s, proj, proj.pixel[rows])
+    walls = glasscore.openings.find_walls(pts[rows] - s, normals, params=params.openings,
+                                          step_deg=proj.deg_per_px / 2,
+                                          n_total=int(rows.sum()))
+    assert len(walls) >= 4
+    fast = glasscore.openings._pixel_walls(proj, walls)
+    ref = _reference_pixel_walls(proj, walls)
+    assert fast.dtype == np.int16 and (fast >= 0).mean() > 0.2
+    assert np.count_nonzero(fast != ref) <= 5
+
+
+def test_first_surface_matches_masked_means(office):
+    """First-surface range and intensity (projection sums less the behind-points') equal
+    the plain mean over each pixel's points that are not behind a wall."""
+    pts, s, inten = office
+    params = get_preset("physics")
+    proj = glasscore.pipeline.project_for(pts, s, params, intensity=inten)
+    rng = np.random.default_rng(5)
+    cls = rng.integers(0, 3, len(pts)).astype(np.int8)
+    cls[proj.pixel < 0] = -1
+    npx = proj.height * proj.width
+    n_behind = np.bincount(proj.pixel[cls == glasscore.openings.BEHIND],
+                           minlength=npx).astype(np.int32)
+    cl = glasscore.openings._Classes(
+        pix_wall=np.zeros(npx, np.int16), point_cls=cls, n_all=proj.count.reshape(-1),
+        through=np.zeros(npx, bool), front=np.zeros(npx, bool), on_px=np.zeros(npx, bool),
+        n_behind=n_behind)
+    keep = (proj.pixel >= 0) & (cls != glasscore.openings.BEHIND)
+    r = np.linalg.norm(pts - s, axis=1)
+    n = np.bincount(proj.pixel[keep], minlength=npx)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        want_r = np.bincount(proj.pixel[keep], weights=r[keep], minlength=npx) / n
+        want_i = np.bincount(proj.pixel[keep], weights=inten[keep], minlength=npx) / n
+    for p in (proj, reference_project(pts, s, deg_per_px=proj.deg_per_px)):
+        got_r, got_i = glasscore.openings._first_surface(pts, s, p, cl, intensity=inten)
+        assert got_i is not None
+        assert np.array_equal(np.isnan(got_r), n == 0)
+        np.testing.assert_allclose(got_r, want_r, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(got_i, want_i, rtol=1e-5, atol=1e-5)
 
 
 def test_regions_match_masks(room):
