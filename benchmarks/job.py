@@ -2,8 +2,8 @@
 
 ``python -m benchmarks.job detect SCAN OUT.las --preset NAME`` reads the scan with
 :func:`glasscore.io.read_scan`, runs :func:`glasscore.detect` and writes the labelled
-points with :func:`glasscore.io.write_las` (what ``glasscore detect`` does, less the PLY,
-OBJ, JSON and images); ``python -m benchmarks.job floor SCAN OUT.las`` runs the floor
+points with :func:`glasscore.io.write_labelled_las` (what ``glasscore detect`` does, less
+the PLY, OBJ, JSON and images); ``python -m benchmarks.job floor SCAN OUT.las`` runs the floor
 (:mod:`benchmarks.floor`). Either prints one JSON line: seconds per step, the peak
 resident set size (``VmHWM`` of ``/proc/self/status``, bytes) and result counts.
 """
@@ -29,7 +29,7 @@ def peak_rss_bytes() -> int:
 
 def run_detect(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
     from glasscore import detect
-    from glasscore.io import read_scan, write_las
+    from glasscore.io import read_scan, write_labelled_las
     from glasscore.outputs import resolve_scanner
     from glasscore.params import get_preset
 
@@ -39,9 +39,8 @@ def run_detect(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
     res = detect(scan.points, scanner=resolve_scanner(scan), params=get_preset(preset),
                  intensity=scan.intensity)
     t2 = time.perf_counter()
-    write_las(out, scan.points, intensity=scan.intensity,
-              extra={"glass_window_id": res.window_id, "glass_score": res.score,
-                     "glass_candidate_id": res.candidate_id})
+    write_labelled_las(out, scan, {"glass_window_id": res.window_id, "glass_score": res.score,
+                                   "glass_candidate_id": res.candidate_id})
     t3 = time.perf_counter()
     return {"read_s": t1 - t0, "detect_s": t2 - t1, "write_s": t3 - t2, "total_s": t3 - t0,
             "stages_s": res.timings_s, "n_points": int(scan.points.shape[0]),

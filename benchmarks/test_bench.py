@@ -19,7 +19,7 @@ from benchmarks import floor
 from benchmarks.conftest import SizeState, record
 from glasscore import detect
 from glasscore.candidates import find_candidates
-from glasscore.io import read_scan, write_las
+from glasscore.io import read_scan, write_labelled_las
 from glasscore.openings import detect_openings
 from glasscore.params import Params, get_preset
 from glasscore.pipeline import _best_cluster, project_for
@@ -72,15 +72,18 @@ def test_read_scan(state: SizeState, timed: Any) -> None:
 
 
 def test_write_las(state: SizeState, timed: Any, tmp_path: Path) -> None:
+    """The labelled LAS as ``glasscore detect`` writes it (the input's records copied,
+    the three ``glass_*`` dimensions added)."""
     scan = state.points()
     labels = _labels(len(scan.points))
     out = tmp_path / "labels.las"
-    timed("write", lambda: write_las(out, scan.points, intensity=scan.intensity,
-                                     extra=labels), row="io")
+    timed("write", lambda: write_labelled_las(out, scan, labels), row="io")
     import laspy
 
-    with laspy.open(out) as reader:
-        assert reader.header.point_count == state.scan.n_points
+    las = laspy.read(out)
+    assert las.header.point_count == state.scan.n_points
+    assert np.array_equal(las.glass_window_id, labels["glass_window_id"])
+    assert np.abs(np.asarray(las.x[:1000]) - scan.points[:1000, 0]).max() < 1e-3
 
 
 # --------------------------------------------------------------------------- stages

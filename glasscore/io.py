@@ -58,6 +58,32 @@ class Scan:
     source: Path
     scan_index: int = 0
     scan_count: int = 1
+    las_source: LasSource | None = None
+
+
+@dataclass(frozen=True)
+class LasSource:
+    """The LAS/LAZ file a scan was read from, as it was then: :func:`write_labelled_las`
+    copies its point records (every field, the raw integer coordinates, the VLRs) while
+    the file is unchanged."""
+
+    path: Path
+    point_count: int
+    size: int
+    mtime_ns: int
+
+    @classmethod
+    def of(cls, path: Path, point_count: int) -> LasSource:
+        st = path.stat()
+        return cls(path=path, point_count=point_count, size=st.st_size, mtime_ns=st.st_mtime_ns)
+
+    def unchanged(self) -> bool:
+        """Whether the file still is what was read (same size and modification time)."""
+        try:
+            st = self.path.stat()
+        except OSError:
+            return False
+        return st.st_size == self.size and st.st_mtime_ns == self.mtime_ns
 
 
 def read_scan(path: str | os.PathLike[str], /, *, scan_index: int = 0) -> Scan:
@@ -172,7 +198,8 @@ def _read_las(p: Path) -> Scan:
     intensity = None
     if raw.size and raw.max() > 0:
         intensity = raw.astype(np.float32) / np.float32(65535.0)
-    return Scan(points=pts, intensity=intensity, scanner=None, source=p)
+    return Scan(points=pts, intensity=intensity, scanner=None, source=p,
+                las_source=LasSource.of(p, n))
 
 
 def _las_header(points: NDArray[np.float64], extra: Mapping[str, NDArray[Any]]) -> Any:
@@ -193,7 +220,8 @@ def _las_header(points: NDArray[np.float64], extra: Mapping[str, NDArray[Any]]) 
 
 def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /, *,
               intensity: NDArray[np.floating[Any]] | None = None,
-              extra: Mapping[str, NDArray[Any]] | None = None) -> None:
+              extra: Mapping[str, NDArray[Any]] | None = None,
+              keep: NDArray[np.bool_] | None = None) -> None:
     """Write points (and extra dimensions) to LAS or LAZ (by suffix), atomically.
 
     The points are written in chunks, so no full-size point record is held in memory.
@@ -203,6 +231,8 @@ def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
     points : ndarray of shape (N, 3), metres; stored with 0.1 mm resolution
     intensity : ndarray of shape (N,), 0..1, stored as uint16, optional
     extra : mapping of name to ndarray of shape (N,), int32/float32 extra dimensions
+    keep : ndarray of shape (N,), bool, optional
+        Write only these points (selected chunk by chunk: the cloud is not copied).
     """
     import laspy
 
@@ -214,16 +244,93 @@ def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
             do_compress=Path(path).suffix.lower() == ".laz") as writer:
         for start in range(0, pts.shape[0], LAS_CHUNK):
             stop = min(start + LAS_CHUNK, pts.shape[0])
-            rec = laspy.ScaleAwarePointRecord.zeros(stop - start, header=header)
-            rec.x = pts[start:stop, 0]
-            rec.y = pts[start:stop, 1]
-            rec.z = pts[start:stop, 2]
+            sel = slice(None) if keep is None else keep[start:stop]
+            block = pts[start:stop][sel]
+            rec = laspy.ScaleAwarePointRecord.zeros(len(block), header=header)
+            rec.x = block[:, 0]
+            rec.y = block[:, 1]
+            rec.z = block[:, 2]
             if intensity is not None:
-                rec.intensity = np.clip(np.asarray(intensity[start:stop]) * 65535.0,
+                rec.intensity = np.clip(np.asarray(intensity[start:stop])[sel] * 65535.0,
                                         0, 65535).astype(np.uint16)
             for name, values in extra.items():
-                rec[name] = values[start:stop]
-            writer.write_points(rec)
+                rec[name] = values[start:stop][sel]
+            if len(rec):
+                writer.write_points(rec)
+
+
+def write_labelled_las(path: str | os.PathLike[str], scan: Scan, /,
+                       labels: Mapping[str, NDArray[Any]], *,
+                       keep: NDArray[np.bool_] | None = None) -> None:
+    """Write a scan's points with label dimensions (``glass_*``) to LAS/LAZ, atomically.
+
+    A scan read from LAS/LAZ (``scan.las_source``) whose file is unchanged is copied
+    record by record, in chunks: every field the file has (colour, classification,
+    returns, GPS time, its own extra bytes), the raw integer coordinates with the file's
+    scales and offsets, and its VLRs (the coordinate system) are kept, and the labels
+    are added as extra dimensions, or replace dimensions of the same name (a file that
+    glasscore labelled before). The output is LAS 1.4 (extra bytes are a 1.4 feature).
+    Any other scan is written from its arrays by :func:`write_las`.
+
+    Parameters
+    ----------
+    labels : mapping of name to ndarray of shape (N,)
+    keep : ndarray of shape (N,), bool, optional
+        Write only these points.
+    """
+    src = scan.las_source
+    n = scan.points.shape[0]
+    if src is None or src.point_count != n or not src.unchanged():
+        if src is not None:
+            log.warning("%s changed since it was read: writing the points from memory "
+                        "(x, y, z, intensity and labels only)", src.path.name)
+        write_las(path, scan.points, intensity=scan.intensity, extra=labels, keep=keep)
+        return
+    import laspy
+
+    labels = {name: np.asarray(values) for name, values in labels.items()}
+    with laspy.open(src.path) as reader:
+        header = reader.header.copy()
+        if (header.version.major, header.version.minor) < (1, 4):
+            header.set_version_and_point_format(laspy.header.Version(1, 4),
+                                                header.point_format)
+        present = set(header.point_format.extra_dimension_names)
+        new = [laspy.ExtraBytesParams(name=name, type=values.dtype)
+               for name, values in labels.items() if name not in present]
+        if new:
+            header.add_extra_dims(new)
+        header.generating_software = "glasscore"
+        src_dtype = reader.header.point_format.dtype()
+        dst_dtype = header.point_format.dtype()
+        # The output's record is the input's with extra bytes appended: the input's bytes
+        # go in as one block per point (as one void field), not field by field.
+        base = np.dtype({"names": ["base"], "formats": [f"V{src_dtype.itemsize}"],
+                         "offsets": [0], "itemsize": dst_dtype.itemsize})
+        same_start = all(dst_dtype.fields[name][1] == src_dtype.fields[name][1]
+                         for name in src_dtype.names)
+        buf = np.zeros(min(LAS_CHUNK, n), dtype=dst_dtype)  # reused for every chunk
+        with atomic_path(Path(path)) as tmp, laspy.open(
+                tmp, mode="w", header=header,
+                do_compress=Path(path).suffix.lower() == ".laz") as writer:
+            start = 0
+            for chunk in reader.chunk_iterator(LAS_CHUNK):
+                stop = start + len(chunk)
+                if stop > n:
+                    raise InputFileError(f"{src.path.name!r} holds more points than were read")
+                arr = buf[:len(chunk)]
+                if same_start:
+                    arr.view(base)["base"] = chunk.array.view(f"V{src_dtype.itemsize}")
+                else:
+                    for name in src_dtype.names:
+                        arr[name] = chunk.array[name]
+                rec = laspy.PackedPointRecord(arr, header.point_format)
+                for name, values in labels.items():
+                    rec[name] = values[start:stop]
+                if keep is not None:
+                    rec = rec[keep[start:stop]]
+                if len(rec):
+                    writer.write_points(rec)
+                start = stop
 
 
 @contextmanager

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from glasscore.checks import as_position
 from glasscore.errors import OutputError, ScannerPositionError
-from glasscore.io import Scan, read_sidecar_scanner, write_las, write_ply
+from glasscore.io import Scan, read_sidecar_scanner, write_labelled_las, write_ply
 from glasscore.params import Params, to_dict
 from glasscore.result import DetectionResult, Window
 
@@ -124,14 +124,11 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
               "glass_candidate_id": result.candidate_id}
     with _staging(out) as stage:
         (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        write_las(stage / names["las"], scan.points, intensity=scan.intensity, extra=labels)
+        write_labelled_las(stage / names["las"], scan, labels)
         write_ply(stage / names["ply"], scan.points, scalars=labels)
         (stage / names["obj"]).write_text(windows_obj(result.windows), encoding="utf-8")
         if clean and result.ghost is not None:
-            keep = ~result.ghost
-            write_las(stage / names["clean"], scan.points[keep],
-                      intensity=None if scan.intensity is None else scan.intensity[keep],
-                      extra={k: v[keep] for k, v in labels.items()})
+            write_labelled_las(stage / names["clean"], scan, labels, keep=~result.ghost)
         img_dir = stage / names["images"]
         img_dir.mkdir()
         _write_images(result, img_dir)

@@ -47,6 +47,8 @@ def test_detect_writes_the_contract(hole_room_file, tmp_path, capsys):
     assert las["glass_score"].dtype == np.float32
     assert las["glass_candidate_id"].dtype == np.int32
     assert int((np.asarray(las["glass_window_id"]) == w["id"]).sum()) == w["n_points"]
+    src = laspy.read(hole_room_file)  # the input's own records, copied exactly
+    assert np.array_equal(las.X, src.X) and np.array_equal(las.intensity, src.intensity)
     ply = read_ply_properties(out / "room_glass.ply")
     assert np.array_equal(ply["scalar_glass_window_id"], np.asarray(las["glass_window_id"]))
     assert np.array_equal(ply["scalar_glass_score"], np.asarray(las["glass_score"]))

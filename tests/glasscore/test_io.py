@@ -15,6 +15,7 @@ from glasscore.io import (
     read_ply_properties,
     read_scan,
     read_sidecar_scanner,
+    write_labelled_las,
     write_las,
     write_ply,
 )
@@ -42,6 +43,97 @@ def test_las_round_trip_with_extra_dims(tmp_path, cloud, suffix):
     las = laspy.read(path)
     assert np.array_equal(las["glass_window_id"], ids)
     assert np.array_equal(las["glass_score"], sc)
+
+
+def _rich_las(path: Path, n: int = 3000, *, version: str = "1.2", fmt: int = 3) -> laspy.LasData:
+    """A LAS with colour, classification, GPS time, returns, a user VLR and an extra dim."""
+    rng = np.random.default_rng(11)
+    header = laspy.LasHeader(point_format=fmt, version=version)
+    header.scales = np.array([0.001, 0.001, 0.001])
+    header.offsets = BIG
+    header.add_extra_dims([laspy.ExtraBytesParams(name="reflectance", type=np.float32)])
+    header.vlrs.append(laspy.VLR(user_id="survey_crs", record_id=7, description="site grid",
+                                 record_data=b"EPSG:28992"))
+    las = laspy.LasData(header)
+    las.x = BIG[0] + rng.uniform(-20, 20, n)
+    las.y = BIG[1] + rng.uniform(-20, 20, n)
+    las.z = BIG[2] + rng.uniform(-2, 2, n)
+    las.intensity = rng.integers(1, 65535, n)
+    las.red = rng.integers(0, 65535, n)
+    las.green = rng.integers(0, 65535, n)
+    las.blue = rng.integers(0, 65535, n)
+    las.classification = rng.integers(0, 10, n)
+    las.gps_time = np.arange(n) * 1e-3
+    las.return_number = np.ones(n, dtype=np.uint8)
+    las.number_of_returns = np.ones(n, dtype=np.uint8)
+    las.reflectance = rng.random(n).astype(np.float32)
+    las.write(path)
+    return laspy.read(path)
+
+
+def _glass_labels(n: int, shift: int = 0) -> dict[str, np.ndarray]:
+    return {"glass_window_id": ((np.arange(n) + shift) % 4).astype(np.int32),
+            "glass_score": np.linspace(0, 1, n, dtype=np.float32),
+            "glass_candidate_id": ((np.arange(n) + shift) % 7).astype(np.int32)}
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_labelled_las_keeps_every_field_of_the_input(tmp_path, suffix):
+    """Colour, classification, GPS time, the user's extra dimension, the VLRs and the raw
+    integer coordinates survive; the labels are added; the output is LAS 1.4."""
+    src = _rich_las(tmp_path / f"scan{suffix}")
+    scan = read_scan(tmp_path / f"scan{suffix}")
+    labels = _glass_labels(len(src.points))
+    write_labelled_las(tmp_path / "out.las", scan, labels)
+    out = laspy.read(tmp_path / "out.las")
+    assert str(out.header.version) == "1.4" and out.header.point_format.id == 3
+    for name in ("X", "Y", "Z", "intensity", "red", "green", "blue", "classification",
+                 "gps_time", "reflectance", "return_number"):
+        assert np.array_equal(out[name], src[name]), name
+    assert np.array_equal(out.header.scales, src.header.scales)
+    assert np.array_equal(out.header.offsets, src.header.offsets)
+    for name, values in labels.items():
+        assert np.array_equal(out[name], values), name
+    vlr = out.header.vlrs.get_by_id("survey_crs", [7])
+    assert len(vlr) == 1 and vlr[0].record_data == b"EPSG:28992"
+    assert np.allclose(out.header.mins, src.header.mins)
+    assert out.header.point_count == len(src.points)
+
+
+def test_labelled_las_replaces_its_own_labels_and_filters(tmp_path):
+    """Labelling glasscore's own output replaces the glass_* dimensions (no duplicates);
+    ``keep`` writes only the selected points, with their own labels."""
+    src = _rich_las(tmp_path / "scan.las", version="1.4", fmt=7)
+    n = len(src.points)
+    write_labelled_las(tmp_path / "first.las", read_scan(tmp_path / "scan.las"),
+                       _glass_labels(n))
+    again = read_scan(tmp_path / "first.las")
+    labels = _glass_labels(n, shift=1)
+    keep = np.arange(n) % 3 != 0
+    write_labelled_las(tmp_path / "second.las", again, labels, keep=keep)
+    out = laspy.read(tmp_path / "second.las")
+    names = list(out.point_format.extra_dimension_names)
+    assert names == ["reflectance", "glass_window_id", "glass_score", "glass_candidate_id"]
+    assert len(out.points) == int(keep.sum())
+    assert np.array_equal(out.X, src.X[keep]) and np.array_equal(out.red, src.red[keep])
+    for name, values in labels.items():
+        assert np.array_equal(out[name], values[keep]), name
+
+
+def test_labelled_las_of_a_changed_file_writes_from_memory(tmp_path, caplog):
+    """If the input file changed after it was read, its records are not copied: the
+    points in memory are written (with a warning), with the labels."""
+    _rich_las(tmp_path / "scan.las")
+    scan = read_scan(tmp_path / "scan.las")
+    _rich_las(tmp_path / "scan.las", n=10)  # replaced on disk by another scan
+    labels = _glass_labels(len(scan.points))
+    with caplog.at_level("WARNING"):
+        write_labelled_las(tmp_path / "out.las", scan, labels)
+    assert "changed since it was read" in caplog.text
+    out = laspy.read(tmp_path / "out.las")
+    assert len(out.points) == len(scan.points)
+    assert np.allclose(np.column_stack([out.x, out.y, out.z]), scan.points, atol=1e-4)
+    assert np.array_equal(out.glass_window_id, labels["glass_window_id"])
 
 
 @pytest.mark.parametrize("binary", [True, False], ids=["binary", "ascii"])
