@@ -51,7 +51,6 @@ log = logging.getLogger(__name__)
 ON, BEHIND, FRONT = 0, 1, 2
 CHUNK = 4_000_000
 PIXEL_CHUNK = 1_000_000
-COUNT_CHUNK = 16_000_000
 STEP_SAMPLE = 1_000_000
 MIN_WALL_DISTANCE_M = 0.3
 MIN_WALL_COS = 0.15
@@ -380,12 +379,12 @@ class _Classes:
 def _class_count(pixel: NDArray[np.int32], cls: NDArray[np.int8], k: int, npx: int,
                  ) -> NDArray[np.int32]:
     """Points of class ``k`` per pixel, scattered in place (``np.add.at``) from the
-    points of that class only, 16 M points at a time: no image-sized temporaries."""
+    points of that class only, chunk by chunk: no image-sized temporaries."""
     out = np.zeros(npx, dtype=np.int64)  # add.at into int32 takes a slow casting path
-    for start in range(0, len(cls), COUNT_CHUNK):
-        sel = cls[start:start + COUNT_CHUNK] == k
+    for start in range(0, len(cls), CHUNK):
+        sel = cls[start:start + CHUNK] == k
         if sel.any():
-            np.add.at(out, pixel[start:start + COUNT_CHUNK][sel].astype(np.intp), 1)
+            np.add.at(out, pixel[start:start + CHUNK][sel].astype(np.intp), 1)
     return out.astype(np.int32)
 
 
@@ -536,7 +535,9 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     """Find openings on walls and classify them; see the module docstring.
 
     Returns the openings, the walls, and diagnostic images (``through``, ``on``,
-    ``openings``: uint8, same grid as ``proj``).
+    ``openings``: uint8, same grid as ``proj``). The projection's statistics images are
+    released once used (:meth:`Projection.release_statistics`; its counts and bins stay),
+    so they do not add to the memory peak of the reflection tests.
     """
     step = proj.deg_per_px / 2.0
     rng = np.random.default_rng(params.seed)
@@ -586,7 +587,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     # First-surface range and intensity per pixel (points not behind a wall), for the
     # reflection test: the projection's per-bin sums less those of the behind-points.
     first_range, first_intensity = _first_surface(points, scanner, proj, cl,
-                                                  intensity=intensity)
+                                                  intensity=intensity, release=True)
     # Floor and ceiling heights from every 16th point are as good as from all of them.
     z_rel = points[::16, 2][proj.pixel[::16] >= 0] - scanner[2]
     z_floor, z_ceil = np.percentile(z_rel, [0.5, 99.5])
@@ -629,79 +630,79 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
 
 def _first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
                    proj: Projection, cl: _Classes, /, *,
-                   intensity: NDArray[np.floating] | None,
+                   intensity: NDArray[np.floating] | None, release: bool = False,
                    ) -> tuple[NDArray[np.float32], NDArray[np.float32] | None]:
     """Mean range and intensity per pixel of the points that are not behind a wall (NaN
     where there are none).
 
-    All points' sums come from the projection (``mean * count``); only the behind-points'
-    sums are accumulated here, in one chunked pass over them, so the cloud is not read
-    again. A projection made without its mean (or mean intensity) costs one more pass.
-    Without ``intensity`` the intensity is None.
+    All points' sums come from the projection (``mean * count``); the behind-points'
+    values are taken away from them in place, in a chunked pass over those points only,
+    so the cloud is not read again. A projection made without its mean (or mean
+    intensity) costs one more pass. Without ``intensity`` the intensity is None. With
+    ``release`` the projection's statistics images are released as soon as each has
+    been used (range first, then intensity), which keeps the memory peak down.
     """
     npx = proj.height * proj.width
     n_all = proj.count.reshape(-1)
-    have_r = proj.mean.size == npx
-    have_i = intensity is None or proj.intensity_mean is not None
-    all_r = all_i = None
-    if not (have_r and have_i):  # a projection made without them: one more pass
-        all_r, all_i = _pixel_sums(points, scanner, proj.pixel, None, npx,
-                                   intensity=None if have_i else intensity)
-    behind_r, behind_i = _pixel_sums(points, scanner, proj.pixel, cl.point_cls == BEHIND,
-                                     npx, intensity=intensity)
+    behind = cl.point_cls == BEHIND
     n_first = n_all - cl.n_behind
     safe = np.maximum(n_first, np.int32(1))
     none = n_first == 0
     del n_first
 
-    def mean_of_first(total: NDArray[np.float64], behind: NDArray[np.float64],
-                      ) -> NDArray[np.float32]:
-        behind -= total
-        behind /= safe
-        np.negative(behind, out=behind)
-        behind[none] = np.nan
-        return behind.astype(np.float32)
+    def first_mean(values: str) -> NDArray[np.float32]:
+        mean = proj.mean if values == "range" else proj.intensity_mean
+        if mean is not None and mean.size == npx:
+            acc = mean.reshape(-1) * n_all
+        else:  # a projection made without this statistic: sum it here
+            acc = np.zeros(npx)
+            _scatter_sums(points, scanner, proj.pixel, None, acc, values=values,
+                          intensity=intensity, sign=1.0)
+        del mean
+        if release and values == "range":
+            proj.mean = np.zeros((0, 0))
+        elif release:
+            proj.intensity_mean = None
+        _scatter_sums(points, scanner, proj.pixel, behind, acc, values=values,
+                      intensity=intensity, sign=-1.0)
+        acc /= safe
+        acc[none] = np.nan
+        return acc.astype(np.float32)
 
-    total_r = proj.mean.reshape(-1) * n_all if have_r else all_r
-    assert total_r is not None
-    first_range = mean_of_first(total_r, behind_r)
-    del total_r
-    del behind_r
-    first_intensity = None
-    if intensity is not None and behind_i is not None:
-        total_i = (proj.intensity_mean.reshape(-1) * n_all
-                   if proj.intensity_mean is not None else all_i)
-        assert total_i is not None
-        first_intensity = mean_of_first(total_i, behind_i)
+    first_range = first_mean("range")
+    first_intensity = first_mean("intensity") if intensity is not None else None
+    if release:
+        proj.release_statistics()
     return first_range, first_intensity
 
 
-def _pixel_sums(points: NDArray[np.float64], scanner: NDArray[np.float64],
-                pixel: NDArray[np.int32], mask: NDArray[np.bool_] | None, npx: int, /, *,
-                intensity: NDArray[np.floating] | None,
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Per-pixel sums of range (and of intensity, when given) over the points in
-    ``mask`` (all valid points when None), in chunks of ``COUNT_CHUNK`` points."""
-    sum_r = np.zeros(npx, dtype=np.float64)
-    sum_i = np.zeros(npx, dtype=np.float64) if intensity is not None else None
-    for start in range(0, len(points), COUNT_CHUNK):
-        stop = min(start + COUNT_CHUNK, len(points))
+def _scatter_sums(points: NDArray[np.float64], scanner: NDArray[np.float64],
+                  pixel: NDArray[np.int32], mask: NDArray[np.bool_] | None,
+                  acc: NDArray[np.float64], /, *, values: str,
+                  intensity: NDArray[np.floating] | None, sign: float) -> None:
+    """Add (``sign`` 1) or take away (-1) the ``values`` (``range`` or ``intensity``)
+    of the points in ``mask`` (all valid points when None) to per-pixel sums, in place,
+    ``CHUNK`` points at a time."""
+    for start in range(0, len(points), CHUNK):
+        stop = min(start + CHUNK, len(points))
         pix = pixel[start:stop]
         sel = np.flatnonzero(pix >= 0 if mask is None else mask[start:stop])
         if len(sel) == 0:
             continue
         pix = pix[sel].astype(np.intp)
-        block = points[start:stop]
-        dx = block[sel, 0] - scanner[0]
-        dy = block[sel, 1] - scanner[1]
-        dz = block[sel, 2] - scanner[2]
-        r = np.sqrt(dx * dx + dy * dy + dz * dz)
-        del dx, dy, dz
-        np.add.at(sum_r, pix, r)
-        del r
-        if sum_i is not None and intensity is not None:
-            np.add.at(sum_i, pix, np.asarray(intensity[start:stop], dtype=np.float64)[sel])
-    return sum_r, sum_i
+        if values == "range":
+            block = points[start:stop]
+            dx = block[sel, 0] - scanner[0]
+            dy = block[sel, 1] - scanner[1]
+            dz = block[sel, 2] - scanner[2]
+            vals = np.sqrt(dx * dx + dy * dy + dz * dz)
+            del dx, dy, dz
+        else:
+            assert intensity is not None
+            vals = np.asarray(intensity[start:stop], dtype=np.float64)[sel]
+        if sign < 0:
+            np.negative(vals, out=vals)
+        np.add.at(acc, pix, vals)
 
 
 def _opening_from_pixels(proj: Projection, wall: Wall, k: int, comp: NDArray[np.int64], *,
