@@ -406,6 +406,7 @@ def _pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
     el = np.radians(90.0 - (np.arange(h) + 0.5) * proj.deg_per_px)
     az = np.radians(-180.0 + (np.arange(w) + 0.5) * proj.deg_per_px)
     cos_el, sin_el, cos_az, sin_az = np.cos(el), np.sin(el), np.cos(az), np.sin(az)
+    tan_el = sin_el / cos_el
     best_t = np.full((h, w), np.inf)
     block = max(1, PIXEL_CHUNK // h)
     for k, wl in enumerate(walls):
@@ -414,14 +415,30 @@ def _pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
         cols = np.flatnonzero(g < -1e-9)  # rays that run towards the wall's face
         u = wl.c * q[cols] / g[cols]
         cols = cols[(u >= wl.u_range[0]) & (u <= wl.u_range[1])]
-        for start in range(0, len(cols), block):
-            cc = cols[start:start + block]
-            t = wl.c / (cos_el[:, None] * g[None, cc])  # (h, len(cc)), > 0: c, g < 0
-            z = t * sin_el[:, None]
-            cur = best_t[:, cc]
-            better = (z >= wl.z_range[0]) & (z <= wl.z_range[1]) & (t < cur)
-            best_t[:, cc] = np.where(better, t, cur)
-            best_k[:, cc] = np.where(better, np.int16(k), best_k[:, cc])
+        # Runs of consecutive columns, in blocks: the image is written through views.
+        cuts = np.flatnonzero(np.diff(cols) != 1) + 1
+        for run in np.split(cols, cuts) if len(cols) else []:
+            for c0 in range(int(run[0]), int(run[-1]) + 1, block):
+                c1 = min(c0 + block, int(run[-1]) + 1)
+                gg = g[c0:c1]
+                # The hit's height is (c / g) tan(e): only rows whose tan(e) can put it
+                # inside [z0, z1] for some column of the block are traced.
+                lo = min(wl.z_range[0] * float(np.max(gg)) / wl.c,
+                         wl.z_range[0] * float(np.min(gg)) / wl.c)
+                hi = max(wl.z_range[1] * float(np.max(gg)) / wl.c,
+                         wl.z_range[1] * float(np.min(gg)) / wl.c)
+                # tan_el falls with the row: rows r0..r1-1 have tan(e) in [lo, hi].
+                r0 = int(np.searchsorted(-tan_el, -hi, side="left"))
+                r1 = int(np.searchsorted(-tan_el, -lo, side="right"))
+                r0, r1 = max(r0 - 1, 0), min(r1 + 1, h)
+                if r1 <= r0:
+                    continue
+                t = wl.c / (cos_el[r0:r1, None] * gg[None, :])  # > 0: c, g < 0
+                z = t * sin_el[r0:r1, None]
+                bt = best_t[r0:r1, c0:c1]
+                better = (z >= wl.z_range[0]) & (z <= wl.z_range[1]) & (t < bt)
+                bt[better] = t[better]
+                best_k[r0:r1, c0:c1][better] = k
     return best_k.reshape(-1)
 
 

@@ -280,8 +280,10 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
         np.divide(sum_i, safe, out=sum_i)
     variance = np.divide(sum_sq, safe, out=sum_sq)
     del safe
-    variance -= np.square(mean)
-    np.maximum(variance, 0.0, out=variance)
+    for lo in range(0, npx, 1 << 20):  # E[r²] - E[r]², in blocks: no image-sized temporary
+        block = variance[lo:lo + (1 << 20)]
+        block -= np.square(mean[lo:lo + (1 << 20)])
+        np.maximum(block, 0.0, out=block)
     variance[count < 2] = 0.0
     return Projection(
         deg_per_px=deg_per_px, height=height, width=width, pixel=pixel,
