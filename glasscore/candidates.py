@@ -35,11 +35,21 @@ def to_uint8(variance: NDArray[np.float64], /, *, params: ImageParams) -> NDArra
     ``log``: ``u = log1p(v / floor_m2)``, ``255 * u / max(u)``; ``linear``: ``255 * v / max(v)``.
     """
     v = np.asarray(variance, dtype=np.float64)
-    u = np.log1p(v / params.floor_m2) if params.scaling is Scaling.LOG else v
+    # One working copy, transformed in place (the same operations as the expression
+    # log1p(v / floor) -> rint(u * 255 / max) -> clip, without an image-sized
+    # temporary per step).
+    if params.scaling is Scaling.LOG:
+        u = v / params.floor_m2
+        np.log1p(u, out=u)
+    else:
+        u = v.copy()
     top = float(u.max()) if u.size else 0.0
     if top <= 0:
         return np.zeros(v.shape, dtype=np.uint8)
-    return np.clip(np.rint(u * (255.0 / top)), 0, 255).astype(np.uint8)
+    np.multiply(u, 255.0 / top, out=u)
+    np.rint(u, out=u)
+    np.clip(u, 0, 255, out=u)
+    return u.astype(np.uint8)
 
 
 def clahe(img8: NDArray[np.uint8], /, *, params: ClaheParams) -> NDArray[np.uint8]:
