@@ -197,7 +197,8 @@ def _read_las(p: Path) -> Scan:
                              f"({start} of the {n} points its header declares)")
     intensity = None
     if raw.size and raw.max() > 0:
-        intensity = raw.astype(np.float32) / np.float32(65535.0)
+        intensity = raw.astype(np.float32)
+        intensity /= np.float32(65535.0)  # in place: no second 4-byte-per-point array
     return Scan(points=pts, intensity=intensity, scanner=None, source=p,
                 las_source=LasSource.of(p, n))
 
