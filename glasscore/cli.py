@@ -162,7 +162,7 @@ def _summary(stream: TextIO, *, scan_name: str, n_points: int, result: Any,
     lines.append("  seconds     " + ", ".join(f"{k} {v:.2f}" for k, v in timings.items())
                  + f"; total {total:.2f}")
     if result.ghost is not None:
-        lines.append(f"  ghosts      {int(result.ghost.sum()):,} points (mirror images behind "
+        lines.append(f"  ghosts      {result.n_ghosts:,} points (mirror images behind "
                      "glass and mirrors)")
     lines.append(f"  written to  {out}")
     stream.write("\n".join(lines) + "\n")

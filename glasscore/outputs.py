@@ -116,8 +116,6 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
     if clean:
         names["clean"] = f"{stem}_clean.las"
     doc = result.to_json(source=str(scan.source), preset=preset, params=to_dict(params))
-    if result.ghost is not None:
-        doc["ghost_points"] = int(np.count_nonzero(result.ghost))
     if extra_json:
         doc.update(extra_json)
     labels = {"glass_window_id": result.window_id, "glass_score": result.score,

@@ -109,7 +109,7 @@ class DetectionResult:
     def to_json(self, *, source: str, preset: str, params: dict[str, Any]) -> dict[str, Any]:
         """The ``windows.json`` document of DESIGN.md's output contract."""
         height, width = self.image_shape
-        return {
+        doc = {
             "format": WINDOWS_FORMAT,
             "source": source,
             "scanner": [float(v) for v in self.scanner],
@@ -122,3 +122,11 @@ class DetectionResult:
             "candidates": [c.to_json() for c in self.candidates],
             "windows": [w.to_json() for w in self.windows],
         }
+        if self.ghost is not None:
+            doc["ghost_points"] = self.n_ghosts
+        return doc
+
+    @property
+    def n_ghosts(self) -> int:
+        """Number of ghost points (0 for a method that does not find them)."""
+        return 0 if self.ghost is None else int(np.count_nonzero(self.ghost))
