@@ -43,7 +43,8 @@ from numpy.typing import NDArray
 
 from glasscore.geometry import Rectangle, in_rectangle_slab
 from glasscore.params import OpeningsParams
-from glasscore.projection import Projection, direction_of
+from glasscore.projection import Projection, angles_deg, direction_of, pixel_of
+from glasscore.regions import pixel_set_indices, split_by_label
 from glasscore.result import Candidate
 
 log = logging.getLogger(__name__)
@@ -73,7 +74,6 @@ class Wall:
     u_axis: NDArray[np.float64]
     u_range: tuple[float, float]
     z_range: tuple[float, float]
-    area_m2: float
 
 
 @dataclass
@@ -291,8 +291,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         cos_inc = np.abs(c) / np.sqrt(r2[inl][sel])
         if _weighted_median(cos_inc, area_per[inl][sel]) < MIN_WALL_COS:
             continue
-        walls.append(Wall(normal=normal, c=c, u_axis=u_axis, u_range=u_range, z_range=z_range,
-                          area_m2=float(area_per[inl][sel].sum())))
+        walls.append(Wall(normal=normal, c=c, u_axis=u_axis, u_range=u_range, z_range=z_range))
     walls = _drop_screens(walls)
     log.info("%d wall planes", len(walls))
     return walls
@@ -451,6 +450,7 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
     classified again."""
     n = points.shape[0]
     npx = proj.height * proj.width
+    pix_wall = _pixel_walls(proj, walls)
     changed: NDArray[np.bool_] | None = None
     if previous is not None and kept is not None:
         old = previous.pix_wall
@@ -459,11 +459,9 @@ def _classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: P
         lut[0] = -1  # lut[k + 1]: the new index of old wall k, -2 if dropped
         for k_new, k_old in enumerate(kept):
             lut[k_old + 1] = k_new
-        pix_wall = _pixel_walls(proj, walls)
         changed = np.append(lut[old.astype(np.int64) + 1] != pix_wall, False)  # slot for -1
         cls = previous.point_cls.copy()
     else:
-        pix_wall = _pixel_walls(proj, walls)
         cls = np.full(n, -1, dtype=np.int8)
     # Per point: class relative to its pixel's first wall, from its own ray.
     normals = np.array([wl.normal for wl in walls]) if walls else np.zeros((0, 3))
@@ -519,10 +517,9 @@ def _wall_openings(k: int, wall: Wall, proj: Projection, cl: _Classes, cls_img: 
     n_lab, labels = cv2.connectedComponents(th, connectivity=4)
     flat_labels = labels.reshape(-1)
     lab_px = np.flatnonzero(flat_labels > 0)
-    by_lab = np.split(lab_px[np.argsort(flat_labels[lab_px], kind="stable")],
-                      np.cumsum(np.bincount(flat_labels[lab_px], minlength=n_lab)[1:])[:-1])
+    by_lab = split_by_label(lab_px, flat_labels[lab_px], n_lab)
     parts = [op for comp in by_lab if len(comp) >= 4
-             if (op := _opening_from_pixels(proj, wall, k, comp, params=params)) is not None]
+             if (op := _opening_from_pixels(proj, wall, k, comp)) is not None]
     merged = _merge_split_panes(parts, wall, proj, cls_img, params=params)
     wall_counts = cl.n_all[mask & (cl.n_all > 0)]
     rays_per_px = float(np.median(wall_counts)) if len(wall_counts) else 1.0
@@ -548,11 +545,12 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
                     proj: Projection, /, *, params: OpeningsParams,
                     intensity: NDArray[np.floating] | None = None,
                     report: Callable[[float], None] | None = None,
-                    ) -> tuple[list[Opening], list[Wall], dict[str, NDArray[np.uint8]]]:
+                    ) -> tuple[list[Opening], list[Wall], NDArray[np.uint8]]:
     """Find openings on walls and classify them; see the module docstring.
 
-    Returns the openings, the walls, and diagnostic images (``through``, ``on``,
-    ``openings``: uint8, same grid as ``proj``). The projection's statistics images are
+    Returns the openings, the walls, and a diagnostic image (BGR uint8, same grid as
+    ``proj``: on, occluded and through pixels, the openings' boxes coloured by kind).
+    The projection's statistics images are
     released once used (:meth:`Projection.release_statistics`; its counts and bins stay),
     so they do not add to the memory peak of the reflection tests.
     """
@@ -564,7 +562,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     rows = rows[proj.pixel[rows] >= 0]
     walls = find_walls(points[rows] - scanner,
                        sample_normals(points, scanner, proj, proj.pixel[rows]), params=params,
-                       step_deg=step, n_total=int(np.count_nonzero(proj.pixel >= 0)))
+                       step_deg=step, n_total=int(proj.count.sum()))
     if report:
         report(0.3)
     h, w = proj.height, proj.width
@@ -609,24 +607,9 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     z_rel = points[::16, 2][proj.pixel[::16] >= 0] - scanner[2]
     z_floor, z_ceil = np.percentile(z_rel, [0.5, 99.5])
 
-    # Points of each opening through a pixel -> opening lookup table: one pass over the
-    # cloud, then a sort of the (few) points inside openings only.
-    op_img = np.zeros(npx + 1, dtype=np.int32)
-    for i, op in enumerate(openings, start=1):
-        op_img[op.pixels] = i
-    idx_parts, op_parts = [], []
-    for start in range(0, len(points), CHUNK):
-        ids = op_img[proj.pixel[start:start + CHUNK]]  # pixel -1 reads the spare slot (0)
-        hit = np.flatnonzero(ids > 0)
-        idx_parts.append(hit + start)
-        op_parts.append(ids[hit])
-    inside_idx = np.concatenate(idx_parts) if idx_parts else np.zeros(0, dtype=np.int64)
-    inside_op = np.concatenate(op_parts) if op_parts else np.zeros(0, dtype=np.int32)
-    order = np.argsort(inside_op, kind="stable")
-    inside_idx, inside_op = inside_idx[order], inside_op[order]
-    groups = np.split(inside_idx, np.cumsum(
-        np.bincount(inside_op, minlength=len(openings) + 1)[1:])[:-1])
-    for op, members in zip(openings, groups if openings else [], strict=True):
+    groups = pixel_set_indices(proj.pixel, [op.pixels for op in openings], n_pixels=npx,
+                               chunk=CHUNK)
+    for op, members in zip(openings, groups, strict=True):
         _evidence(op, points, scanner, members, cl.point_cls, proj, walls, first_range,
                   first_intensity,
                   (float(z_floor), float(z_ceil)), params=params, intensity=intensity)
@@ -640,9 +623,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     for op in openings:
         c0, r0, c1, r1 = op.bbox_px
         cv2.rectangle(vis, (c0, r0), (c1, r1), colours.get(op.kind, (255, 255, 255)), 1)
-    images = {"through": (cl.through.reshape(h, w) * 255).astype(np.uint8),
-              "on": (cl.on_px.reshape(h, w) * 255).astype(np.uint8), "openings": vis}
-    return openings, walls, images
+    return openings, walls, vis
 
 
 def _first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -676,10 +657,8 @@ def _first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
             _scatter_sums(points, scanner, proj.pixel, None, acc, values=values,
                           intensity=intensity, sign=1.0)
         del mean
-        if release and values == "range":
-            proj.mean = np.zeros((0, 0))
-        elif release:
-            proj.intensity_mean = None
+        if release:
+            proj.release_statistics("mean" if values == "range" else "intensity_mean")
         _scatter_sums(points, scanner, proj.pixel, behind, acc, values=values,
                       intensity=intensity, sign=-1.0)
         acc /= safe
@@ -722,8 +701,8 @@ def _scatter_sums(points: NDArray[np.float64], scanner: NDArray[np.float64],
         np.add.at(acc, pix, vals)
 
 
-def _opening_from_pixels(proj: Projection, wall: Wall, k: int, comp: NDArray[np.int64], *,
-                         params: OpeningsParams) -> Opening | None:
+def _opening_from_pixels(proj: Projection, wall: Wall, k: int,
+                         comp: NDArray[np.int64]) -> Opening | None:
     corners = []
     for du, dv in ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)):
         d = _pixel_dirs(proj, comp, du, dv)
@@ -780,11 +759,8 @@ def _gap_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
     uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z0, z1, 9))
     pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
     pts[:, 2] = zz.reshape(-1)
-    r = np.linalg.norm(pts, axis=1)
-    az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(pts[:, 2] / r, -1, 1)))
-    row = np.clip(((90.0 - el) / proj.deg_per_px).astype(np.int64), 0, proj.height - 1)
-    col = np.mod(((az + 180.0) / proj.deg_per_px).astype(np.int64), proj.width)
+    az, el, _ = angles_deg(pts)
+    row, col = pixel_of(az, el, proj.deg_per_px)
     c = cls_img[row * proj.width + col]
     return float(np.mean(c == 3)), float(np.mean(c == 1))
 
@@ -938,12 +914,8 @@ def _evidence(op: Opening, points: NDArray[np.float64], scanner: NDArray[np.floa
         for offset in np.arange(-0.05, REVEAL_DEPTH_M + 1e-9, 0.025):
             dist = base + offset  # the normal points at the scanner: behind is negative
             mir = beh - 2.0 * dist[:, None] * nrm
-            az = np.degrees(np.arctan2(mir[:, 1], mir[:, 0]))
-            rr = np.linalg.norm(mir, axis=1)
-            el = np.degrees(np.arcsin(np.clip(mir[:, 2] / np.maximum(rr, 1e-9), -1, 1)))
-            row = np.clip(((90.0 - el) / proj.deg_per_px).astype(np.int64), 0,
-                          proj.height - 1)
-            col = np.mod(((az + 180.0) / proj.deg_per_px).astype(np.int64), proj.width)
+            az, el, rr = angles_deg(mir)
+            row, col = pixel_of(az, el, proj.deg_per_px)
             seen = first_range[row * proj.width + col]
             tol = params.reflection_tol_m + 0.01 * rr
             hit = np.abs(seen - rr) < tol
@@ -984,7 +956,7 @@ def _evidence(op: Opening, points: NDArray[np.float64], scanner: NDArray[np.floa
     matched_idx = members[test_idx[best_hit]]
     dim_mask = np.ones(len(matched_idx), dtype=bool)  # without intensity: all matches
     if intensity is not None and first_intensity is not None and n_reflect >= 10:
-        ghost_i = np.asarray(intensity, dtype=np.float64)[members[test_idx[best_hit]]]
+        ghost_i = np.asarray(intensity)[matched_idx].astype(np.float64)
         seen_i = first_intensity[best_pix[best_hit]]
         ok = np.isfinite(seen_i) & (seen_i > 1e-3)
         if ok.sum() >= 10:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from glasscore.candidates import find_candidates
+from glasscore.candidates import clahe, edges, find_candidates, to_uint8
 from glasscore.checks import as_points, as_position, check_scanner_near
 from glasscore.clusters import cluster_score, dbscan_labels, features_from_eigen, pca
 from glasscore.geometry import in_rectangle_slab, rectangle_from_points, rectangle_from_polygon
@@ -153,12 +153,7 @@ def detect(points: Any, /, *, scanner: Any, params: Params | None = None,
             window_members.append(keep)
     prog.timings.setdefault("windows", 0.0)
 
-    window_id = np.zeros(n, dtype=np.int32)
-    score = np.zeros(n, dtype=np.float32)
-    # Lower scores first so that where windows overlap the best one keeps the points.
-    for w, members in sorted(zip(windows, window_members, strict=True), key=lambda t: t[0].score):
-        window_id[members] = w.id
-        score[members] = np.float32(w.score)
+    window_id, score = _label_points(windows, window_members, n)
 
     images: dict[str, NDArray[Any]] = {
         "variance": proj.variance.astype(np.float32), "variance8": imgs.variance8,
@@ -196,24 +191,36 @@ def _best_cluster(pts: NDArray[np.float64], scanner: NDArray[np.float64],
     return best
 
 
+def _label_points(windows: list[Window], members: list[NDArray[np.int64]], n: int, /,
+                  ) -> tuple[NDArray[np.int32], NDArray[np.float32]]:
+    """Per-point window id and score. Lower scores are written first, so that where
+    windows overlap the best one keeps the points."""
+    window_id = np.zeros(n, dtype=np.int32)
+    score = np.zeros(n, dtype=np.float32)
+    for w, idx in sorted(zip(windows, members, strict=True), key=lambda t: t[0].score):
+        window_id[idx] = w.id
+        score[idx] = np.float32(w.score)
+    return window_id, score
+
+
 def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any, p: Params,
                      prog: _Progress, intensity: NDArray[np.floating] | None) -> DetectionResult:
     """The ``openings`` method (preset ``physics``): see :mod:`glasscore.openings`."""
     n = pts.shape[0]
     with prog.stage("candidates"):
-        _, imgs = find_candidates(proj.variance, image=p.image, clahe_p=p.clahe, canny=p.canny,
-                                  closing=p.closing, contours=p.contours)
+        # The thesis's 2D stages for the diagnostic images only (no contour search: the
+        # openings method finds its candidates itself).
+        variance8 = to_uint8(proj.variance, params=p.image)
+        clahe8 = clahe(variance8, params=p.clahe)
+        edges8 = edges(clahe8, canny=p.canny, closing=p.closing)
     variance32 = proj.variance.astype(np.float32)
     # The openings method needs counts, bins and the means (for first-surface ranges).
-    proj.release_statistics(keep_mean=True)
+    proj.release_statistics("variance")
     with prog.stage("openings") as rep:
-        openings, walls, oimgs = detect_openings(pts, s, proj, params=p.openings,
-                                                 intensity=intensity, report=rep)
-    proj.release_statistics()
+        openings, walls, openings_img = detect_openings(pts, s, proj, params=p.openings,
+                                                        intensity=intensity, report=rep)
     candidates = [to_candidate(op, i) for i, op in enumerate(openings, start=1)]
-    window_id = np.zeros(n, dtype=np.int32)
     candidate_id = np.zeros(n, dtype=np.int32)
-    score = np.zeros(n, dtype=np.float32)
     windows: list[Window] = []
     with prog.stage("windows"):
         boxes = [grow_box(op.bbox_px, p.region.margin_px, proj.height, proj.width)
@@ -231,15 +238,12 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
                        features={**op.evidence, "wall": float(op.wall)})
             windows.append(w)
             labelled.append(keep)
-        for w, keep in sorted(zip(windows, labelled, strict=True), key=lambda t: t[0].score):
-            window_id[keep] = w.id
-            score[keep] = np.float32(w.score)
+        window_id, score = _label_points(windows, labelled, n)
     log.info("%d walls, %d openings (%s)", len(walls), len(openings),
              ", ".join(op.kind for op in openings))
     images: dict[str, NDArray[Any]] = {
-        "variance": variance32, "variance8": imgs.variance8,
-        "clahe": imgs.clahe, "edges": imgs.edges, "contours": oimgs["openings"],
-        "through": oimgs["through"],
+        "variance": variance32, "variance8": variance8, "clahe": clahe8, "edges": edges8,
+        "contours": openings_img,
     }
     ghost = np.zeros(n, dtype=bool)
     for op in openings:

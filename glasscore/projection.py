@@ -55,14 +55,17 @@ class Projection:
     variance: NDArray[np.float64]
     intensity_mean: NDArray[np.float64] | None = None
 
-    def release_statistics(self, *, keep_mean: bool = False) -> None:
-        """Drop the per-bin statistics images (about 100 MB each at 40 M points) once
-        a caller is done with them; ``count`` and ``pixel`` stay, and ``mean`` and
-        ``intensity_mean`` too with ``keep_mean``."""
-        self.variance = _empty_image()
-        if not keep_mean:
-            self.mean = _empty_image()
-            self.intensity_mean = None
+    def release_statistics(self, *names: str) -> None:
+        """Drop per-bin statistics images (about 100 MB each at 40 M points) once a caller
+        is done with them: those named (``variance``, ``mean``, ``intensity_mean``), or
+        all three. ``count`` and ``pixel`` stay."""
+        for name in names or ("variance", "mean", "intensity_mean"):
+            if name == "intensity_mean":
+                self.intensity_mean = None
+            elif name in ("variance", "mean"):
+                setattr(self, name, _empty_image())
+            else:
+                raise ValueError(f"no statistics image {name!r}")
 
 
 def _empty_image() -> NDArray[np.float64]:

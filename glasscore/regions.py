@@ -3,7 +3,9 @@
 A candidate's bounding box grown by ``margin_px`` selects the bins; the points of those
 bins are its region. One pass over all points finds the points of *any* region through
 a per-pixel lookup table; only those few points are then tested per candidate, so the
-cost is O(N + sum of region sizes), with no sort of the whole cloud.
+cost is O(N + sum of region sizes), with no sort of the whole cloud. The same lookup
+serves disjoint pixel sets (:func:`pixel_set_indices`: the points of each opening of the
+``physics`` method), grouped by :func:`split_by_label`.
 """
 
 from __future__ import annotations
@@ -44,3 +46,35 @@ def region_indices(pixel: NDArray[np.int32], boxes: list[tuple[int, int, int, in
         inside = (rows >= r0) & (rows <= r1) & (cols >= c0) & (cols <= c1)
         out.append(hit[inside])
     return out
+
+
+def split_by_label(values: NDArray[np.int64], labels: NDArray[np.integer], n_labels: int,
+                   /) -> list[NDArray[np.int64]]:
+    """``values`` grouped by their label, for labels ``1 .. n_labels - 1`` (label 0 is
+    dropped); within a group the values keep their order. One stable sort, no loop."""
+    order = np.argsort(labels, kind="stable")
+    counts = np.bincount(labels, minlength=n_labels)
+    return np.split(values[order], np.cumsum(counts)[:-1])[1:]
+
+
+def pixel_set_indices(pixel: NDArray[np.int32], pixel_sets: list[NDArray[np.int64]], /, *,
+                      n_pixels: int, chunk: int = 4_000_000) -> list[NDArray[np.int64]]:
+    """Indices of the points whose bin is in each of some disjoint sets of flat pixels.
+
+    One chunked pass over ``pixel`` through a pixel -> set lookup table, then a sort of
+    the (few) points that fall in any set.
+    """
+    if not pixel_sets:
+        return []
+    lut = np.zeros(n_pixels + 1, dtype=np.int32)  # last slot: pixel -1
+    for i, px in enumerate(pixel_sets, start=1):
+        lut[px] = i
+    idx_parts, set_parts = [], []
+    for start in range(0, len(pixel), chunk):
+        ids = lut[pixel[start:start + chunk]]
+        hit = np.flatnonzero(ids > 0)
+        idx_parts.append(hit + start)
+        set_parts.append(ids[hit])
+    idx = np.concatenate(idx_parts) if idx_parts else np.zeros(0, dtype=np.int64)
+    sets = np.concatenate(set_parts) if set_parts else np.zeros(0, dtype=np.int32)
+    return split_by_label(idx, sets, len(pixel_sets) + 1)
