@@ -765,6 +765,22 @@ def _gap_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
     return float(np.mean(c == 3)), float(np.mean(c == 1))
 
 
+def _gap_box(a: tuple[float, float, float, float], b: tuple[float, float, float, float],
+             axis: int, *, pad: float = 0.0,
+             ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float],
+                        float, tuple[float, float, float, float]]:
+    """Two wall boxes ``(u0, u1, z0, z1)`` side by side along ``axis`` (0: u, 1: z): the
+    first and second along it, the gap between them, and the gap's own box (across their
+    common extent, widened by ``pad`` at both ends along the axis)."""
+    lo, hi = (0, 1) if axis == 0 else (2, 3)
+    olo, ohi = (2, 3) if axis == 0 else (0, 1)
+    first, second = (a, b) if a[lo] <= b[lo] else (b, a)
+    g = [0.0, 0.0, 0.0, 0.0]
+    g[olo], g[ohi] = max(a[olo], b[olo]), min(a[ohi], b[ohi])
+    g[lo], g[hi] = first[hi] - pad, second[lo] + pad
+    return first, second, second[lo] - first[hi], (g[0], g[1], g[2], g[3])
+
+
 def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
                     cls_img: NDArray[np.int8]) -> tuple[tuple[float, float] | None, ...]:
     """The regular spacing of visible mullions (along u) and transoms (along z).
@@ -784,15 +800,10 @@ def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
                 if min(a[ohi], b[ohi]) - max(a[olo], b[olo]) < 0.5 * min(
                         a[ohi] - a[olo], b[ohi] - b[olo]):
                     continue
-                first, second = (a, b) if a[lo] <= b[lo] else (b, a)
-                gap = second[lo] - first[hi]
+                first, second, gap, g = _gap_box(a, b, axis, pad=0.02)
                 if not -0.05 <= gap <= 0.3:
                     continue
-                g = [0.0, 0.0, max(a[olo], b[olo]), min(a[ohi], b[ohi])]
-                if axis == 1:
-                    g = [g[2], g[3], 0.0, 0.0]
-                g[lo], g[hi] = first[hi] - 0.02, second[lo] + 0.02
-                _, on_wall = _gap_classes(wall, proj, cls_img, (g[0], g[1], g[2], g[3]))
+                _, on_wall = _gap_classes(wall, proj, cls_img, g)
                 if on_wall > 0.2:
                     seps.append(0.5 * (first[hi] + second[lo]))
         seps = sorted(set(np.round(seps, 1)))
@@ -843,32 +854,25 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                     if typical is not None and min(a[hi] - a[lo], b[hi] - b[lo]) >= \
                             0.75 * typical[axis]:
                         continue
-                    first, second = (a, b) if a[lo] <= b[lo] else (b, a)
-                    gap = second[lo] - first[hi]
+                    first, second, gap, g = _gap_box(a, b, axis)
                     if gap > params.bridge_m:
                         continue
                     centre = 0.5 * (first[hi] + second[lo])
                     if _on_grid(centre, grids[axis], tol=max(0.5 * gap, 0.1)):
                         continue  # a mullion (transom) of the wall's grid hides there
                     if gap > 0.02:
-                        g = [0.0, 0.0, max(a[olo], b[olo]), min(a[ohi], b[ohi])]
-                        if axis == 1:
-                            g = [g[2], g[3], 0.0, 0.0]
-                        g[lo], g[hi] = first[hi], second[lo]
-                        occluded, on_wall = _gap_classes(wall, proj, cls_img,
-                                                         (g[0], g[1], g[2], g[3]))
+                        occluded, on_wall = _gap_classes(wall, proj, cls_img, g)
                         if occluded < 0.6 or on_wall > 0.2:
                             continue
                     box = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
                     area_a = (a[1] - a[0]) * (a[3] - a[2]) * ops[i].fill
                     area_b = (b[1] - b[0]) * (b[3] - b[2]) * ops[j].fill
-                    rows, cols = np.divmod(np.concatenate([ops[i].pixels, ops[j].pixels]),
-                                           proj.width)
+                    pa, pb = ops[i].bbox_px, ops[j].bbox_px
                     ops[i] = Opening(
                         wall=ops[i].wall, rect=_rect_on_wall(wall, box), box=box,
                         pixels=np.concatenate([ops[i].pixels, ops[j].pixels]),
-                        bbox_px=(int(cols.min()), int(rows.min()), int(cols.max()),
-                                 int(rows.max())),
+                        bbox_px=(min(pa[0], pb[0]), min(pa[1], pb[1]), max(pa[2], pb[2]),
+                                 max(pa[3], pb[3])),
                         fill=min(1.0, (area_a + area_b) / max((box[1] - box[0])
                                                                * (box[3] - box[2]), 1e-9)),
                         score=0.0, kind="opening", evidence={})
