@@ -110,7 +110,7 @@ def _add_sweep(sub: Any) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``glasscore-eval`` argument parser (with ``simulate`` when available)."""
+    """The ``glasscore-eval`` argument parser."""
     parser = _Parser(prog="glasscore-eval",
                      description="Score glasscore detections against hand-cut truth, run "
                      "suites and parameter sweeps.")
@@ -121,21 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_score(sub)
     _add_suite(sub)
     _add_sweep(sub)
-    sim = _simulate_module()
-    if sim is not None:
-        sim.add_simulate_parser(sub)
+    _simulate_module().add_simulate_parser(sub)
     return parser
 
 
 def _simulate_module() -> Any:
-    try:
-        import evaluation.simulate.cli as sim
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("evaluation.simulate"):
-            return None
-        raise
-    if not hasattr(sim, "add_simulate_parser") or not hasattr(sim, "run_simulate"):
-        return None
+    """The ``simulate`` command's module, imported only when the parser is built."""
+    import evaluation.simulate.cli as sim
+
     return sim
 
 
@@ -152,12 +145,9 @@ def _read_scene_points(path: Path) -> tuple[Any, Any]:
     if not path.is_file():
         raise GlassError(f"scene scan {path} does not exist; give the scan file the detection "
                          "ran on")
-    points = read_cloud_points(path)
-    try:
-        from glasscore.io import read_sidecar_scanner
-    except ImportError:
-        return points, None
-    return points, read_sidecar_scanner(path)
+    from glasscore.io import read_sidecar_scanner
+
+    return read_cloud_points(path), read_sidecar_scanner(path)
 
 
 def _cmd_score(args: argparse.Namespace) -> int:

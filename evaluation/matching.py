@@ -53,7 +53,6 @@ Conventions
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -63,8 +62,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from evaluation.truth import KIND_CLASS, PlaneRect, SceneTruth, TruthRegion
+from evaluation.truth import KIND_CLASS, PlaneRect, SceneTruth, TruthRegion, read_json
 from glasscore.errors import GlassError
+from glasscore.result import WINDOWS_FORMAT
 
 __all__ = [
     "IOU_THRESHOLDS",
@@ -101,7 +101,6 @@ IOU_THRESHOLDS = (0.5, 0.25)
 PRIMARY_IOU = 0.5
 MAX_ANGLE_DEG = 25.0
 MAX_DISTANCE_M = 0.3
-WINDOWS_FORMAT = "glasscore.windows/1"
 
 
 class DetectionsError(GlassError):
@@ -368,10 +367,7 @@ def load_detections(det_dir: str | Path, /, *,
     if not wj.is_file():
         raise DetectionsError(f"detection folder {d}: no windows.json (expected the folder "
                               "written by `glasscore detect --out`)")
-    try:
-        doc = json.loads(wj.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DetectionsError(f"{wj}: cannot read as JSON ({exc})") from None
+    doc = read_json(wj, DetectionsError)
     if not isinstance(doc, dict) or doc.get("format", WINDOWS_FORMAT) != WINDOWS_FORMAT:
         raise DetectionsError(f"{wj}: expected a {WINDOWS_FORMAT!r} document")
     try:

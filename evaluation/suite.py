@@ -53,8 +53,9 @@ from evaluation.report import (
     scores_document,
     write_report,
 )
-from evaluation.truth import SceneTruth, TruthError, load_truth
+from evaluation.truth import SceneTruth, TruthError, load_truth, read_json
 from glasscore.errors import GlassError
+from glasscore.io import SCAN_SUFFIXES
 
 __all__ = [
     "SUITE_FORMAT",
@@ -75,7 +76,6 @@ log = logging.getLogger(__name__)
 
 SUITE_FORMAT = "glasscore.suite/1"
 ProgressFn = Callable[[str, float], None]
-_SCAN_SUFFIXES = (".laz", ".las", ".e57", ".ply", ".pcd", ".xyz", ".asc", ".txt", ".pts")
 
 
 class SuiteError(GlassError):
@@ -119,10 +119,7 @@ def load_suite(path: str | Path, /) -> tuple[str, list[SceneSpec]]:
     p = Path(path)
     if not p.is_file():
         raise SuiteError(f"suite definition {p} does not exist")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SuiteError(f"{p}: cannot read as JSON ({exc})") from None
+    doc = read_json(p, SuiteError)
     if not isinstance(doc, dict) or doc.get("format") != SUITE_FORMAT:
         raise SuiteError(f"{p}: expected a JSON object with \"format\": \"{SUITE_FORMAT}\"")
     defaults = doc.get("defaults", {})
@@ -161,22 +158,13 @@ def _simulator() -> Callable[..., Any]:
     Uses :func:`evaluation.simulate.build_scene` plus
     :func:`evaluation.simulate.write_scene_folder`.
     """
-    try:
-        import evaluation.simulate as sim
-    except ImportError as exc:
-        raise SuiteError(f"the scene simulator (evaluation.simulate) is not available: {exc}") \
-            from None
-    build = getattr(sim, "build_scene", None)
-    write = getattr(sim, "write_scene_folder", None)
-    if build is None or write is None:
-        raise SuiteError("evaluation.simulate has no build_scene/write_scene_folder; cannot "
-                         "regenerate the suite's scenes")
+    import evaluation.simulate as sim
 
     def simulate(spec: SceneSpec, out_dir: Path, progress: ProgressFn) -> None:
-        scene = build(spec.layout, seed=spec.seed, origin=spec.origin,
-                      rotation_deg=spec.rotation_deg or 0.0, name=spec.name)
-        write(scene, out_dir, step_deg=spec.step_deg, seed=spec.seed, overwrite=True,
-              progress=progress, **spec.options)
+        scene = sim.build_scene(spec.layout, seed=spec.seed, origin=spec.origin,
+                                rotation_deg=spec.rotation_deg or 0.0, name=spec.name)
+        sim.write_scene_folder(scene, out_dir, step_deg=spec.step_deg, seed=spec.seed,
+                               overwrite=True, progress=progress, **spec.options)
 
     return simulate
 
@@ -279,7 +267,7 @@ def scene_scan_path(scene_dir: str | Path, /) -> Path:
         name = json.loads((d / "truth" / "regions.json").read_text(encoding="utf-8")).get("scene")
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
         name = None
-    scans = sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in _SCAN_SUFFIXES
+    scans = sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES
                    and not p.name.endswith(".scanner.txt"))
     if name:
         named = [p for p in scans if p.stem == name]

@@ -60,7 +60,6 @@ __all__ = [
     "plane_axes",
     "read_cloud_points",
     "robust_plane_rect",
-    "truth_to_json",
 ]
 
 log = logging.getLogger(__name__)
@@ -283,8 +282,7 @@ class SceneTruth:
 def read_cloud_points(path: str | Path, /) -> NDArray[np.float64]:
     """Read the XYZ of a point cloud file.
 
-    Uses :func:`glasscore.io.read_scan` (every format it knows). While that module is
-    not available, LAS/LAZ are read with laspy and ASC/XYZ/TXT with numpy.
+    Uses :func:`glasscore.io.read_scan` (every format it knows).
 
     Parameters
     ----------
@@ -297,38 +295,16 @@ def read_cloud_points(path: str | Path, /) -> NDArray[np.float64]:
     Raises
     ------
     TruthError
-        If the file is missing or cannot be read by the fallback readers.
+        If the file is missing.
     glasscore.errors.GlassError
         Whatever :func:`glasscore.io.read_scan` raises for a bad file.
     """
     p = Path(path)
     if not p.is_file():
         raise TruthError(f"{p}: no such file")
-    try:
-        from glasscore.io import read_scan
-    except ImportError:
-        return _fallback_read(p)
+    from glasscore.io import read_scan
+
     return np.asarray(read_scan(p).points, dtype=np.float64)
-
-
-def _fallback_read(p: Path) -> NDArray[np.float64]:
-    suffix = p.suffix.lower()
-    if suffix in (".las", ".laz"):
-        import laspy
-
-        try:
-            las = laspy.read(p)
-        except (OSError, ValueError, laspy.errors.LaspyException) as exc:
-            raise TruthError(f"{p}: cannot read as LAS/LAZ ({exc})") from None
-        return np.column_stack([np.asarray(las.x), np.asarray(las.y),
-                                np.asarray(las.z)]).astype(np.float64)
-    if suffix in (".asc", ".xyz", ".txt"):
-        try:
-            data = np.loadtxt(p, ndmin=2, comments=("#", "//"), usecols=(0, 1, 2))
-        except ValueError as exc:
-            raise TruthError(f"{p}: cannot read as x y z text ({exc})") from None
-        return data.astype(np.float64)
-    raise TruthError(f"{p}: reading {suffix} files needs glasscore.io, which is not available")
 
 
 # --------------------------------------------------------------------------- geometry
@@ -454,11 +430,17 @@ def map_to_scene(cut_points: ArrayLike, tree: cKDTree, /, *,
     return np.unique(idx[hit]).astype(np.int64), float(hit.mean())
 
 
-def _load_regions_json(path: Path) -> dict[str, Any]:
+def read_json(path: Path, error: type[Exception], /) -> Any:
+    """The JSON document in ``path``; ``error`` (one line, with the path) if the file
+    cannot be read or is not JSON."""
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise TruthError(f"{path}: cannot read as JSON ({exc})") from None
+        raise error(f"{path}: cannot read as JSON ({exc})") from None
+
+
+def _load_regions_json(path: Path) -> dict[str, Any]:
+    doc = read_json(path, TruthError)
     if not isinstance(doc, dict):
         raise TruthError(f"{path}: expected a JSON object, got {type(doc).__name__}")
     fmt = doc.get("format", REGIONS_FORMAT)
@@ -600,10 +582,3 @@ def _build_region(entry: Any, default_kind: str, tdir: Path, tree: cKDTree, *,
         raise TruthError(f"{where}: region {rid} has neither 'file' nor 'corners'")
     return TruthRegion(id=rid, kind=kind, rect=rect, point_index=index, file=path,
                        matched_frac=frac, rect_derived=derived)
-
-
-def truth_to_json(truth: SceneTruth, /) -> list[dict[str, Any]]:
-    """The regions as JSON-ready dicts (id, kind, file, n_points, rect), for reports."""
-    return [{"id": r.id, "kind": r.kind, "file": r.file.name if r.file else None,
-             "n_points": len(r.point_index), "matched_frac": round(r.matched_frac, 4),
-             "rect_derived": r.rect_derived, **r.rect.to_json()} for r in truth.regions]

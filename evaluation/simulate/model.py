@@ -146,14 +146,8 @@ class Rect:
 
     def __post_init__(self) -> None:
         what = f"surface {self.label or self.material!r}"
-        object.__setattr__(self, "center", _vec3(self.center, f"{what}.center"))
-        u, v = _frame(self.u, self.v, what)
-        object.__setattr__(self, "u", u)
-        object.__setattr__(self, "v", v)
-        w = _positive(self.width_m, f"{what}.width_m")
-        h = _positive(self.height_m, f"{what}.height_m")
-        object.__setattr__(self, "width_m", w)
-        object.__setattr__(self, "height_m", h)
+        _check_rect(self, what)
+        w, h = self.width_m, self.height_m
         holes = []
         for hole in self.holes:
             try:

@@ -429,8 +429,3 @@ def stream_scan_to_las(scene: Scene, path: str | os.PathLike[str], /, *, step_de
         else:
             writer.abort()
     return writer.count
-
-
-def expected_ray_count(step_deg: float, /, *, min_elevation_deg: float = -60.0) -> int:
-    """Number of rays of a scan at this step (an upper bound on its points)."""
-    return RayGrid(step_deg, min_elevation_deg).n_rays
