@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import Cancelled, GlassError
+from glasscore.io import unit_intensity
 from glasscore.params import Params, get_preset, with_overrides
 
 log = logging.getLogger(__name__)
@@ -130,9 +131,6 @@ def find_intensity(cloud: Any, /) -> NDArray[np.float32] | None:
     The scaling is the core's own (the one :func:`glasscore.read_scan` applies to a
     file's intensity), so the plugin and ``glasscore detect`` see the same values.
     """
-    # the core's rule (private today; the lead was asked to make it public)
-    from glasscore.io import unit_intensity
-
     for i in range(cloud.getNumberOfScalarFields()):
         if str(cloud.getScalarFieldName(i)).strip().lower() in INTENSITY_NAMES:
             return unit_intensity(read_scalar_field(cloud, i))

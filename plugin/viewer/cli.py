@@ -168,25 +168,21 @@ def _view(args: argparse.Namespace) -> None:
 def _write_screenshot(scene: Scene, path: Path) -> None:
     import cv2
 
+    from glasscore.io import atomic_path
+
     from .scene import screenshot
 
     img = screenshot(scene)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    ok = cv2.imwrite(str(tmp), np.ascontiguousarray(img[..., ::-1]))
-    if not ok:
-        tmp.unlink(missing_ok=True)
-        raise ViewerError(f"cannot write screenshot {path}")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:  # removed again if imwrite fails
+        if not cv2.imwrite(str(tmp), np.ascontiguousarray(img[..., ::-1])):
+            raise ViewerError(f"cannot write screenshot {path}")
 
 
 def run_view(args: argparse.Namespace, /) -> int:
     """Run ``glasscore view``; returns the exit status (0 ok, 2 user error)."""
     try:
         _view(args)
-    except GlassError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (GlassError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0

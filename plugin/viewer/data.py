@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import GlassError
+from glasscore.projection import angles_deg
 
 log = logging.getLogger(__name__)
 
@@ -343,14 +344,18 @@ def load_cloud(path: Path, /, *, detection: Detection, max_points: int = DEFAULT
         wid = None
     if len(points) == 0:
         raise ViewerError(f"{path}: the cloud holds no points")
+    n_total = len(points)
+    # Subsample first: a point's label depends on the point alone, so labelling only the
+    # points drawn gives the same labels without a pass over the whole scan per pane.
+    idx = subsample_indices(n_total, max_points=max_points, seed=seed)
+    if idx is not None:
+        points = points[idx]
+        wid = None if wid is None else wid[idx]
     if wid is None:
         wid = label_by_panes(points, detection.windows)
         notes.append(f"{path.name} has no glass_window_id: window points taken from the panes")
         log.warning(notes[-1])
-    n_total = len(points)
-    idx = subsample_indices(n_total, max_points=max_points, seed=seed)
     if idx is not None:
-        points, wid = points[idx], wid[idx]
         notes.append(f"showing a uniform subsample of {len(idx):,} of {n_total:,} points "
                      f"(seed {seed}; raise --max-points to see more)")
         log.warning(notes[-1])
@@ -423,10 +428,7 @@ def points_to_pixel(points: NDArray[np.float64], /, *, scanner: NDArray[np.float
     -------
     ndarray of shape (N, 2)
     """
-    d = np.atleast_2d(np.asarray(points, dtype=np.float64)) - scanner
-    r = np.linalg.norm(d, axis=1)
-    az = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(d[:, 2] / np.where(r > 0, r, 1.0), -1.0, 1.0)))
+    az, el, _ = angles_deg(np.atleast_2d(np.asarray(points, dtype=np.float64)) - scanner)
     return np.column_stack([(az + 180.0) / deg_per_px - 0.5, (90.0 - el) / deg_per_px - 0.5])
 
 

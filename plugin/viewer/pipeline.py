@@ -175,11 +175,11 @@ def save_figure(fig: Any, path: Path, /) -> Path:
     path = Path(path)
     if not path.parent.is_dir():
         raise ViewerError(f"cannot write {path}: folder {path.parent} does not exist")
-    tmp = path.with_name(f".{path.stem}.tmp.png")
+    from glasscore.io import atomic_path
+
     try:
-        fig.savefig(tmp, format="png")
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise ViewerError(f"cannot write {path}: {exc}") from None
     return path
