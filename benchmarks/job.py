@@ -49,11 +49,12 @@ def run_detect(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
 
 
 def run_floor(scan_path: Path, out: Path) -> dict[str, Any]:
-    import numpy as np
-
     from benchmarks import floor
+    from glasscore.io import read_sidecar_scanner
 
-    scanner = np.loadtxt(scan_path.with_name(scan_path.stem + ".scanner.txt")).reshape(3)
+    scanner = read_sidecar_scanner(scan_path)
+    if scanner is None:
+        raise SystemExit(f"no {scan_path.stem}.scanner.txt beside {scan_path}")
     t0 = time.perf_counter()
     las = floor.read(scan_path)
     t1 = time.perf_counter()

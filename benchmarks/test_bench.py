@@ -88,14 +88,9 @@ def test_write_las(state: SizeState, timed: Any, tmp_path: Path) -> None:
 
 # --------------------------------------------------------------------------- stages
 
-def _projection(pts: np.ndarray, s: np.ndarray, p: Params) -> Projection:
-    """The projection stage as :func:`glasscore.detect` runs it (auto resolution too)."""
-    return project_for(pts, s, p)
-
-
 def test_stage_projection(state: SizeState, preset: str, timed: Any) -> None:
     pts, s, p = state.points().points, state.scan.scanner, get_preset(preset)
-    proj = timed("projection", lambda: _projection(pts, s, p), row=preset)
+    proj = timed("projection", lambda: project_for(pts, s, p), row=preset)
     assert proj.pixel.shape == (len(pts),)
     assert int(proj.count.sum()) == int(np.count_nonzero(proj.pixel >= 0)) == len(pts)
     assert float(proj.variance.max()) > 0
@@ -104,7 +99,7 @@ def test_stage_projection(state: SizeState, preset: str, timed: Any) -> None:
 
 def test_stage_candidates(state: SizeState, preset: str, timed: Any) -> None:
     pts, s, p = state.points().points, state.scan.scanner, get_preset(preset)
-    proj = state.cache.get(f"proj-{preset}") or _projection(pts, s, p)
+    proj = state.cache.get(f"proj-{preset}") or project_for(pts, s, p)
     cands, imgs = timed("candidates", lambda: find_candidates(
         proj.variance, image=p.image, clahe_p=p.clahe, canny=p.canny, closing=p.closing,
         contours=p.contours), row=preset)
@@ -116,7 +111,7 @@ def test_stage_candidates(state: SizeState, preset: str, timed: Any) -> None:
 def _thesis_inputs(state: SizeState) -> tuple[np.ndarray, np.ndarray, Params, Projection,
                                               list[Any]]:
     pts, s, p = state.points().points, state.scan.scanner, get_preset("thesis")
-    proj = state.cache.get("proj-thesis") or _projection(pts, s, p)
+    proj = state.cache.get("proj-thesis") or project_for(pts, s, p)
     cands = state.cache.get("cands-thesis")
     if cands is None:
         cands, _ = find_candidates(proj.variance, image=p.image, clahe_p=p.clahe,
@@ -155,7 +150,7 @@ def test_stage_clusters(state: SizeState, timed: Any) -> None:
 def test_stage_openings(state: SizeState, timed: Any) -> None:
     scan = state.points()
     pts, s, p = scan.points, state.scan.scanner, get_preset("physics")
-    proj = state.cache.get("proj-physics") or _projection(pts, s, p)
+    proj = state.cache.get("proj-physics") or project_for(pts, s, p)
     openings, walls, _ = timed("openings", lambda: detect_openings(
         pts, s, proj, params=p.openings, intensity=scan.intensity), row="physics")
     assert len(walls) >= 1

@@ -18,10 +18,10 @@ from numpy.typing import NDArray
 
 from glasscore.errors import GlassError
 from glasscore.projection import angles_deg
+from glasscore.result import WINDOWS_FORMAT
 
 log = logging.getLogger(__name__)
 
-WINDOWS_FORMAT = "glasscore.windows/1"
 REGIONS_FORMAT = "glasscore.regions/1"
 IMAGE_STAGES = ("variance", "clahe", "edges", "contours")
 

@@ -147,6 +147,14 @@ def write_scene(folder: Path, name: str = "room", *, seed: int = 0,
     return scan, pts
 
 
+def scene_with_truth(folder: Path, /) -> tuple[NDArray[np.float64], Any]:
+    """:func:`write_scene` into ``folder / "room"`` and its truth loaded on its points."""
+    from evaluation.truth import load_truth
+
+    _, pts = write_scene(folder / "room")
+    return pts, load_truth(folder / "room" / "truth", pts, scanner=SCANNER)
+
+
 def window_entry(wid: int, corners: NDArray[np.float64], *, score: float,
                  kind: str = "glass", normal: Any = None) -> dict[str, Any]:
     c = np.asarray(corners, float)

@@ -19,15 +19,14 @@ from evaluation.matching import (
     rect_iou,
     score_scene,
 )
-from evaluation.truth import PlaneRect, load_truth
+from evaluation.truth import PlaneRect
 from tests.evaluation import evalkit
 
 
 @pytest.fixture(scope="module")
 def room(tmp_path_factory):
     base = tmp_path_factory.mktemp("room")
-    _, pts = evalkit.write_scene(base / "room")
-    truth = load_truth(base / "room" / "truth", pts, scanner=evalkit.SCANNER)
+    pts, truth = evalkit.scene_with_truth(base)
     return base, pts, truth
 
 

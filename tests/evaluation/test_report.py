@@ -19,15 +19,13 @@ from evaluation.report import (
     scores_document,
     write_report,
 )
-from evaluation.truth import load_truth
 from tests.evaluation import evalkit
 
 
 @pytest.fixture(scope="module")
 def scored(tmp_path_factory):
     base = tmp_path_factory.mktemp("rep")
-    _, pts = evalkit.write_scene(base / "room")
-    truth = load_truth(base / "room" / "truth", pts, scanner=evalkit.SCANNER)
+    pts, truth = evalkit.scene_with_truth(base)
     windows = [evalkit.window_entry(1, evalkit.truth_window(1), score=0.9),
                evalkit.window_entry(2, evalkit.truth_window(3), score=0.6)]  # on the mirror
     folder = evalkit.write_detections(base / "det", pts, windows)
