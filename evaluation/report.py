@@ -29,8 +29,6 @@ import csv
 import io
 import json
 import logging
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,6 +48,7 @@ from evaluation.matching import (
     pr_curve,
 )
 from glasscore.errors import GlassError, OutputError
+from glasscore.io import atomic_path
 
 __all__ = [
     "SCORES_FORMAT",
@@ -79,14 +78,8 @@ def atomic_write_bytes(path: str | Path, data: bytes, /) -> Path:
     p = Path(path)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, p)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        with atomic_path(p) as tmp:
+            tmp.write_bytes(data)
     except OSError as exc:
         raise OutputError(f"cannot write {p}: {exc.strerror or exc}") from None
     return p

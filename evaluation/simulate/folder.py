@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import OutputError
+from glasscore.io import atomic_path
 
 from .model import Scene
 from .physics import PhysicsParams
@@ -65,9 +66,8 @@ def check_output_dir(out_dir: Path, /, *, overwrite: bool) -> None:
 
 
 def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def write_scene_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *, step_deg: float,

@@ -71,6 +71,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import InputFileError, ParameterError
+from glasscore.io import atomic_path
 
 SCENE_FORMAT = "glasscore.scene/1"
 PANE_KINDS = ("window", "door", "curtain_wall_pane", "mirror")
@@ -486,7 +487,6 @@ def load_scene_json(path: str | os.PathLike[str], /) -> Scene:
 def save_scene_json(scene: Scene, path: str | os.PathLike[str], /) -> Path:
     """Write a scene JSON file (atomically: temporary name, then rename)."""
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_text(json.dumps(scene.to_json(), indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, p)
+    with atomic_path(p) as tmp:
+        tmp.write_text(json.dumps(scene.to_json(), indent=1) + "\n", encoding="utf-8")
     return p
