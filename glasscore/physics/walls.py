@@ -37,6 +37,9 @@ class Wall:
     u_axis: NDArray[np.float64]
     u_range: tuple[float, float]
     z_range: tuple[float, float]
+    #: Share of the extent ``u_range x z_range`` that the plane's own facing points
+    #: cover (their footprint on the plane); 1 where unknown.
+    cover: float = 1.0
 
 
 def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -189,7 +192,14 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         cos_inc = np.abs(c) / np.sqrt(r2[inl][sel])
         if _weighted_median(cos_inc, area_per[inl][sel]) < MIN_WALL_COS:
             continue
-        walls.append(Wall(normal=normal, c=c, u_axis=u_axis, u_range=u_range, z_range=z_range))
+        # The footprint on the plane of each facing point: its ray's cross-section over
+        # the cosine of incidence (capped where the ray grazes the plane).
+        support = float(np.sum(area_per[inl][sel] / np.maximum(cos_inc, 0.2)))
+        extent = (u_range[1] - u_range[0]) * (z_range[1] - z_range[0])
+        walls.append(Wall(normal=normal, c=c, u_axis=u_axis, u_range=u_range, z_range=z_range,
+                          cover=min(1.0, support / max(extent, 1e-9))))
+        log.debug("plane c=%.2f u %.1f..%.1f z %.1f..%.1f cover %.2f", c, *u_range, *z_range,
+                  walls[-1].cover)
     walls = _drop_screens(walls)
     log.info("%d wall planes", len(walls))
     return walls
@@ -206,7 +216,8 @@ def _drop_screens(walls: list[Wall]) -> list[Wall]:
 
     Columns and beams in front of a curtain wall (thesis §5.4.2), or a row of cupboards
     before a wall, line up into a plane of their own 0.15-1.5 m before the real wall;
-    what lies between its members is that wall, not an opening.
+    what lies between its members is that wall, not an opening. A facade in front of
+    its own recessed glass is no screen (:func:`_screens`).
     """
     keep = []
     for i, a in enumerate(walls):
@@ -215,18 +226,42 @@ def _drop_screens(walls: list[Wall]) -> list[Wall]:
             if i == j or float(a.normal @ b.normal) < np.cos(np.radians(10)):
                 continue
             gap = (-b.c) - (-a.c)  # b farther from the scanner than a by gap metres
-            if not 0.15 <= gap <= 1.5:
+            if not SCREEN_MIN_GAP_M <= gap <= 1.5:
                 continue
             ua = np.sort([a.u_range[0], a.u_range[1]])
             ub = np.sort([b.u_range[0] * float(a.u_axis @ b.u_axis),
                           b.u_range[1] * float(a.u_axis @ b.u_axis)])
             overlap = min(ua[1], ub[1]) - max(ua[0], ub[0])
-            if overlap > 0.5 * min(ua[1] - ua[0], ub[1] - ub[0]):
+            # The wall behind a screen spans most of the screen (a facade's glass plane
+            # behind one shop window does not make the facade a screen).
+            if overlap > 0.5 * (ua[1] - ua[0]) and _screens(a, b):
                 screen = True
                 break
         if not screen:
             keep.append(a)
     return keep
+
+
+#: A screen of columns and beams covers a small share of its extent (4-12 % in the
+#: simulated halls); a facade, even one with many windows, covers more.
+SCREEN_MAX_COVER = 0.2
+#: ... and stands at least two RANSAC tolerances (``plane_tol_m`` 0.04) before the
+#: wall: shop signs, sills and shutter boxes 0.1 m before a facade are a screen too.
+SCREEN_MIN_GAP_M = 0.08
+
+
+def _screens(a: Wall, b: Wall, /) -> bool:
+    """Whether plane ``a`` screens the wall ``b`` behind it, rather than ``b`` lying in
+    the recesses of wall ``a``.
+
+    A screen (columns and beams, a row of cupboards) leaves the wall behind it in view
+    over much of its extent, or is itself mostly gaps. A facade with recessed windows is
+    mostly solid, and the plane of its recessed glass (panes, frames, the reveals' backs)
+    is seen only through the facade's holes: far less of it than of the facade. Such a
+    facade was once dropped as a screen of its own glass plane, and every window of the
+    street with it.
+    """
+    return a.cover < SCREEN_MAX_COVER or b.cover >= 0.5 * a.cover
 
 
 def _extend_run(run: tuple[float, float], u: NDArray[np.float64], *,
