@@ -32,6 +32,15 @@ PIXEL_CHUNK = 1_000_000
 #: glass returning (a partial, near-specular reflection: measured on a real glass wall,
 #: pane returns have a median of 25 on a 0-255 scale where nearby walls saturate).
 DIM_RETURN_RATIO = 0.45
+#: A ray that brings nothing back counts as through its wall only where it meets the
+#: wall at no more than 70 degrees of incidence. Beyond 60 degrees the incidence angle
+#: dominates the quality of a TLS point (Soudarissanane et al. 2009, "Incidence angle
+#: influence on the quality of terrestrial laser scanning points", IAPRS XXXVIII-3/W8):
+#: the diffuse return falls with the cosine while the footprint stretches with its
+#: inverse, so a missing return there says more about the wall's sampling than about a
+#: hole (the far ends of a street, 70-76 degrees from the station, gave a dozen "openings"
+#: per scan in blank brick walls). Rays with returns behind the wall still count.
+GRAZING_COS = float(np.cos(np.radians(70.0)))
 
 
 def covered_pixels(proj: Projection, /) -> NDArray[np.bool_]:
@@ -96,6 +105,19 @@ def typical_intensity(intensity: NDArray[np.floating], /) -> float:
     sample = np.asarray(intensity[::16], dtype=np.float64)
     sample = sample[np.isfinite(sample)]
     return float(np.median(sample)) if len(sample) else 0.0
+
+
+def _cos_incidence(proj: Projection, walls: list[Wall], pix_wall: NDArray[np.int16],
+                   flat: NDArray[np.int64], /) -> NDArray[np.float64]:
+    """Cosine of the angle at which the centre ray of each pixel in ``flat`` meets its
+    wall (``pix_wall`` >= 0 there)."""
+    if len(flat) == 0:
+        return np.zeros(0)
+    rows, cols = np.divmod(flat, proj.width)
+    el = np.radians(90.0 - (rows + 0.5) * proj.deg_per_row)
+    az = np.radians(-180.0 + (cols + 0.5) * proj.deg_per_px)
+    normals = np.array([wl.normal for wl in walls])[pix_wall[flat].astype(np.int64)]
+    return np.abs(normals[:, 0] * np.cos(az) + normals[:, 1] * np.sin(az)) * np.cos(el)
 
 
 def pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
@@ -235,8 +257,9 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
     if dim_on is not None:
         n_dim_on = _mask_count(proj.pixel, dim_on, npx)
         passed += np.where(n_behind > 0, n_dim_on, 0)
-    through = on_wall & (((n_all > 0) & (passed > params.through_fraction * n_all))
-                         | ((n_all == 0) & covered))
+    empty = on_wall & (n_all == 0) & covered
+    empty[empty] = _cos_incidence(proj, walls, pix_wall, np.flatnonzero(empty)) >= GRAZING_COS
+    through = on_wall & (((n_all > 0) & (passed > params.through_fraction * n_all)) | empty)
     front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
     on_px = on_wall & (n_all > 0) & ~through & ~front
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
