@@ -282,6 +282,8 @@ class OpeningsParams:
     outside_views: bool = True
     #: Edges move out to where the points behind the wall end.
     refine_edges: bool = True
+    #: An opening is split into panes at the mullions and transoms that run across it.
+    split_frames: bool = True
     #: Ghosts also match in neighbouring pixels and at floor and ceiling height.
     wide_ghost_search: bool = True
 

@@ -26,7 +26,7 @@ from glasscore.frustum import grow_box, pixel_set_indices, region_indices
 from glasscore.params import OpeningsParams
 from glasscore.physics.evidence import features, measure
 from glasscore.physics.kinds import decide_kind, ghost_points, opening_score
-from glasscore.physics.openings import Opening, refine_box, wall_openings
+from glasscore.physics.openings import Opening, refine_box, split_at_frames, wall_openings
 from glasscore.physics.rays import (
     DIM_RETURN_RATIO,
     Classes,
@@ -102,8 +102,12 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         kept = [k for k in range(len(walls)) if k not in not_walls]
         walls = [walls[k] for k in kept]
     assert cl is not None
-    if params.refine_edges:
-        openings = _refined(openings, walls, points, scanner, proj)
+    if params.refine_edges or params.split_frames:
+        bright = (None if intensity is None or typical is None
+                  else DIM_RETURN_RATIO * typical)
+        openings = _refined(openings, walls, points, scanner, proj, refine=params.refine_edges,
+                            split=params.split_frames, intensity=intensity,
+                            dim_below=bright)
     if report:
         report(0.6)
 
@@ -142,20 +146,36 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
 
 
 def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.float64],
-             scanner: NDArray[np.float64], proj: Projection) -> list[Opening]:
+             scanner: NDArray[np.float64], proj: Projection, *, refine: bool, split: bool,
+             intensity: NDArray[np.floating] | None, dim_below: float | None,
+             ) -> list[Opening]:
     """Each opening with its edges refined from the points around it
-    (:func:`~glasscore.physics.openings.refine_box`)."""
+    (:func:`~glasscore.physics.openings.refine_box`), then split into panes at the frame
+    members that run across it (:func:`~glasscore.physics.openings.split_at_frames`)."""
     if not openings:
         return openings
     boxes = [grow_box(op.bbox_px, 2, proj.height, proj.width) for op in openings]
     around = region_indices(proj.pixel, boxes, height=proj.height, width=proj.width)
-    out = []
+    out: list[Opening] = []
     for op, idx in zip(openings, around, strict=True):
         c0, r0, c1, r1 = op.bbox_px
         u0, u1, z0, z1 = op.box
         footprint = ((u1 - u0) / (c1 - c0 + 1), (z1 - z0) / (r1 - r0 + 1))
-        out.append(refine_box(op, walls[op.wall], points[idx] - scanner,
-                              footprint_m=footprint))
+        rel = points[idx] - scanner
+        if refine:
+            op = refine_box(op, walls[op.wall], rel, footprint_m=footprint)
+        if not split:
+            out.append(op)
+            continue
+        if intensity is not None and dim_below is not None:
+            # Dim for its incidence, as in the ray classes: a glass return.
+            cos_inc = np.abs(rel[:, :2] @ walls[op.wall].normal[:2]) / np.maximum(
+                np.linalg.norm(rel, axis=1), 1e-9)
+            bright = np.asarray(intensity[idx]) >= dim_below * cos_inc
+        else:
+            bright = np.ones(len(idx), dtype=bool)
+        out.extend(split_at_frames(op, walls[op.wall], proj, rel, bright,
+                                   footprint_m=footprint))
     return out
 
 

@@ -73,7 +73,7 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
             # wall: coplanar faces of a column and a beam inside the room, with the rest
             # of the room behind them.
             return [], True
-        if _without_wall_around(op, wall):
+        if _without_wall_around(op, wall) or _open_above(op, wall, proj):
             continue
         op.evidence["rays_per_px"] = rays_per_px
         if (op.box[1] - op.box[0] >= params.min_size_m
@@ -145,6 +145,31 @@ def _without_wall_around(op: Opening, wall: Wall, eps: float = 0.05) -> bool:
     return (left and right) or int(left) + int(right) + int(low) + int(high) >= 3
 
 
+#: The strip tested above an opening for a lintel: this high, or two pixels where
+#: those are larger.
+ABOVE_STRIP_M = 0.2
+
+
+def _open_above(op: Opening, wall: Wall, proj: Projection) -> bool:
+    """Whether the opening is open to the sky at its top: most rays just above it, on the
+    wall's plane, brought nothing back. A window or a door has a lintel above it (or a
+    ceiling, for floor-to-ceiling glass), which returns; the sky above a lower roof
+    between two taller neighbours, inside a street facade's rectangle, does not."""
+    u0, u1, _, z1 = op.box
+    r0, r1 = op.bbox_px[1], op.bbox_px[3]
+    rows_m = (op.box[3] - op.box[2]) / max(r1 - r0 + 1, 1)
+    strip = max(ABOVE_STRIP_M, 2.0 * rows_m)
+    uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z1 + 0.25 * strip, z1 + strip, 3))
+    pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
+    pts[:, 2] = zz.reshape(-1)
+    az, el, _ = angles_deg(pts)
+    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)
+    ok = (row >= 0) & (row < proj.height)
+    if not ok.any():
+        return True
+    return bool(np.mean(proj.count.reshape(-1)[row[ok] * proj.width + col[ok]] == 0) >= 0.5)
+
+
 def box_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
                 box: tuple[float, float, float, float]) -> tuple[float, float]:
     """Fractions of (occluded, on-wall) pixels over a grid of samples in a wall box."""
@@ -203,7 +228,17 @@ def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
         if len(seps) >= 3:
             steps = np.diff(seps)
             step = float(np.median(steps[steps > 0.3])) if np.any(steps > 0.3) else 0.0
-            grids.append((float(seps[0]), step) if step > 0.3 else None)
+            if step <= 0.3:
+                grids.append(None)
+                continue
+            # Least squares over every separator, so that the grid does not drift from
+            # the first one (positions are rounded to 0.1 m).
+            k = np.round((np.asarray(seps) - seps[0]) / step)
+            if np.ptp(k) >= 1:
+                step, x0 = (float(v) for v in np.polyfit(k, seps, 1))
+            else:
+                x0 = float(seps[0])
+            grids.append((x0, step))
         else:
             grids.append(None)
     return tuple(grids)
@@ -340,3 +375,132 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     return Opening(wall=op.wall, rect=_rect_on_wall(wall, refined), box=refined,
                    pixels=op.pixels, bbox_px=op.bbox_px, fill=op.fill, score=op.score,
                    kind=op.kind, evidence=op.evidence, ghosts=op.ghosts)
+
+
+#: Frame members that split one opening into panes: a strip of returns on the wall's
+#: face or in its reveal (``-FRAME_FRONT_M`` .. ``FRAME_BACK_M`` from the face: a
+#: mullion's face stands up to 0.2 m before the glass on a curtain wall and a recessed
+#: window's sits in the reveal, up to 0.3 m behind the facade), that are not dim
+#: (glass returns dimly even head-on), running over most of the opening's height
+#: (``FRAME_RUN_SHARE``), with panes on both sides whose own strips have such returns
+#: over less than ``PANE_RUN_SHARE`` of it and that are at least ``MIN_PANE_M`` wide
+#: (a quarter of the narrowest pane the simulated layouts have, 1.0 m).
+FRAME_FRONT_M = 0.2
+FRAME_BACK_M = 0.35
+FRAME_RUN_SHARE = 0.6
+PANE_RUN_SHARE = 0.3
+MIN_PANE_M = 0.25
+#: ... and the member's run is this many times its panes' (returns scattered over a
+#: pane, which it gives near normal incidence, fill strips at random, none much more
+#: than its neighbours).
+FRAME_CONTRAST = 3.0
+
+
+def split_at_frames(op: Opening, wall: Wall, proj: Projection, rel: NDArray[np.float64],
+                    bright: NDArray[np.bool_], /, *, footprint_m: tuple[float, float],
+                    ) -> list[Opening]:
+    """The opening split into panes at the mullions (along ``u``) and transoms (along
+    ``z``) that run across it; ``[op]`` where there are none.
+
+    ``rel`` (K, 3) are the points, relative to the scanner, of the opening's pixels and
+    a little beyond; ``bright`` (K,) whether each is no dim return (all True without
+    intensity). Each point's ray is cut with the wall's plane. In strips a pixel's
+    ``footprint_m`` wide (at least 3 cm, a slim mullion), the share of the opening's
+    height (width) in which a strip holds a bright return near the face (see the
+    constants) tells a frame member (most of it) from a pane (little of it). A pane
+    that returns brightly all over (none does) would hide its mullions; a mullion
+    narrower than the gap between two samples may leave no return at all and stays
+    unsplit.
+    """
+    dot = rel[:, :2] @ wall.normal[:2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = wall.c / dot
+    ok = np.isfinite(t) & (t > 0)
+    rel, t, dot, bright = rel[ok], t[ok], dot[ok], bright[ok]
+    depth = wall.c - dot  # > 0 behind the wall's face
+    cross = rel * t[:, None]
+    u, z = cross @ wall.u_axis, cross[:, 2]
+    frame = bright & (depth >= -FRAME_FRONT_M) & (depth <= FRAME_BACK_M)
+    boxes = [op.box]
+    for axis in (0, 1):
+        out = []
+        for box in boxes:
+            out.extend(_split_box(box, u, z, frame, axis, footprint_m))
+        boxes = out
+    if len(boxes) == 1:
+        return [op]
+    rows, cols = np.divmod(op.pixels, proj.width)
+    d = direction_of(cols + 0.5, rows + 0.5, proj.deg_per_px, proj.deg_el)
+    hit = d * (wall.c / (d @ wall.normal))[:, None]
+    pu, pz = hit @ wall.u_axis, hit[:, 2]
+    parts = []
+    for box in boxes:
+        inside = (pu >= box[0]) & (pu <= box[1]) & (pz >= box[2]) & (pz <= box[3])
+        if not inside.any():
+            continue
+        px = op.pixels[inside]
+        r, c = rows[inside], cols[inside]
+        parts.append(Opening(wall=op.wall, rect=_rect_on_wall(wall, box), box=box, pixels=px,
+                             bbox_px=(int(c.min()), int(r.min()), int(c.max()), int(r.max())),
+                             fill=op.fill, score=op.score, kind=op.kind,
+                             evidence=dict(op.evidence)))
+    return parts or [op]
+
+
+def _split_box(box: tuple[float, float, float, float], u: NDArray[np.float64],
+               z: NDArray[np.float64], frame: NDArray[np.bool_], axis: int,
+               footprint_m: tuple[float, float]) -> list[tuple[float, float, float, float]]:
+    """``box`` cut at the frame members that run across it along ``axis`` (0: mullions,
+    cut in ``u``; 1: transoms, cut in ``z``)."""
+    along, other = (u, z) if axis == 0 else (z, u)
+    lo, hi = (box[0], box[1]) if axis == 0 else (box[2], box[3])
+    o_lo, o_hi = (box[2], box[3]) if axis == 0 else (box[0], box[1])
+    if hi - lo < 2 * MIN_PANE_M or o_hi - o_lo <= 0:
+        return [box]
+    step = max(footprint_m[axis], 0.03)
+    o_step = max(footprint_m[1 - axis], 0.03)
+    n_s = int(np.ceil((hi - lo) / step))
+    n_o = max(int(np.ceil((o_hi - o_lo) / o_step)), 1)
+    pad = 0.1 * (o_hi - o_lo)
+    sel = frame & (along >= lo) & (along < hi) & (other >= o_lo + pad) & (other <= o_hi - pad)
+    if not sel.any():
+        return [box]
+    s_idx = np.minimum(((along[sel] - lo) / step).astype(np.int64), n_s - 1)
+    o_idx = np.clip(((other[sel] - o_lo) / o_step).astype(np.int64), 0, n_o - 1)
+    occupied = np.zeros((n_s, n_o), dtype=bool)
+    occupied[s_idx, o_idx] = True
+    usable = max(round(n_o * 0.8), 1)  # the middle 80 % that ``pad`` leaves
+    share = occupied.sum(axis=1) / usable
+    # A strip or it and its neighbour together: a mullion may straddle two strips.
+    both = occupied | np.vstack([occupied[1:], np.zeros((1, n_o), dtype=bool)])
+    pair = np.maximum(share, both.sum(axis=1) / usable)
+    member = pair >= FRAME_RUN_SHARE
+    cuts: list[tuple[float, float]] = []
+    k = 0
+    while k < n_s:
+        if not member[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < n_s and member[j + 1]:
+            j += 1
+        a, b, k0 = lo + k * step, lo + (j + 1) * step, k
+        k = j + 1
+        if b - a > 0.3 or a - lo < MIN_PANE_M or hi - b < MIN_PANE_M:
+            continue  # too wide for a mullion (a wall between two openings), or at an edge
+        n_side = max(round(MIN_PANE_M / step), 1)
+        left, right = share[max(k0 - n_side, 0):k0], share[j + 1:j + 1 + n_side]
+        after = cuts[-1][1] if cuts else lo  # each pane between cuts is a pane's width
+        run = float(np.max(pair[k0:j + 1]))
+        sides = (max(float(np.median(left)), float(np.median(right)))
+                 if len(left) and len(right) else 1.0)
+        if sides < PANE_RUN_SHARE and run >= FRAME_CONTRAST * sides \
+                and a - after >= MIN_PANE_M:
+            cuts.append((a, b))
+    if not cuts:
+        return [box]
+    edges = [lo] + [x for cut in cuts for x in cut] + [hi]
+    out = []
+    for a, b in zip(edges[0::2], edges[1::2], strict=True):
+        out.append((a, b, box[2], box[3]) if axis == 0 else (box[0], box[1], a, b))
+    return out

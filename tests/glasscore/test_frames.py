@@ -1,0 +1,129 @@
+"""Walls, openings and panes on real-scan geometry: a facade in front of its recessed
+glass, grazing rays with no return, the sky above a roof, mullions that split panes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from glasscore.geometry import Rectangle
+from glasscore.physics.openings import Opening, _open_above, split_at_frames
+from glasscore.physics.rays import GRAZING_COS, _cos_incidence
+from glasscore.physics.walls import Wall, _drop_screens
+from glasscore.projection import Projection, angles_deg, grid_shape, pixel_of
+
+# The plane y = 4 seen from the origin: n . x = c with n towards the scanner, u along x.
+WALL = Wall(normal=np.array([0.0, -1.0, 0.0]), c=-4.0, u_axis=np.array([1.0, 0.0, 0.0]),
+            u_range=(-5.0, 5.0), z_range=(-1.5, 2.5))
+DEG = 0.2
+
+
+def _plane(c: float, cover: float, u: tuple[float, float] = (-5.0, 5.0)) -> Wall:
+    return Wall(normal=np.array([0.0, -1.0, 0.0]), c=c, u_axis=np.array([1.0, 0.0, 0.0]),
+                u_range=u, z_range=(-1.5, 2.5), cover=cover)
+
+
+def test_a_facade_is_no_screen_of_its_recessed_glass_but_columns_are():
+    facade, glass = _plane(-4.0, 0.35), _plane(-4.15, 0.05)
+    assert _drop_screens([facade, glass]) == [facade, glass]
+    columns, curtain_wall = _plane(-3.6, 0.08), _plane(-4.0, 0.04)
+    assert _drop_screens([columns, curtain_wall]) == [curtain_wall]
+    # A row of cupboards is solid, but the wall behind shows above it all along.
+    cupboards, wall = _plane(-3.4, 0.9, u=(-2.0, 2.0)), _plane(-4.0, 0.7)
+    assert _drop_screens([cupboards, wall]) == [wall]
+    # A plane of signs and sills 0.1 m before a facade screens it too.
+    signs = _plane(-3.9, 0.04)
+    assert _drop_screens([signs, facade]) == [facade]
+
+
+def _projection(points: np.ndarray) -> Projection:
+    h, w = grid_shape(DEG, None)
+    az, el, _ = angles_deg(points)
+    row, col = pixel_of(az, el, DEG)
+    pixel = (row * w + col).astype(np.int32)
+    count = np.bincount(pixel, minlength=h * w).reshape(h, w).astype(np.int32)
+    return Projection(deg_per_px=DEG, height=h, width=w, pixel=pixel, count=count,
+                      mean=np.zeros((h, w)), variance=np.zeros((h, w)))
+
+
+def _wall_points(u: np.ndarray, z: np.ndarray, depth: np.ndarray | float = 0.0) -> np.ndarray:
+    """Points whose rays cross y = 4 at (u, z), ``depth`` metres behind it."""
+    cross = np.column_stack([u, np.full_like(u, 4.0), z])
+    return cross * ((4.0 + np.broadcast_to(depth, u.shape)) / 4.0)[:, None]
+
+
+def test_a_ray_that_grazes_its_wall_is_no_evidence_of_a_hole():
+    proj = _projection(_wall_points(np.array([0.0, 20.0]), np.array([0.0, 0.0])))
+    pts = _wall_points(np.array([0.0, 4.0, 20.0]), np.zeros(3))
+    az, el, _ = angles_deg(pts)
+    row, col = pixel_of(az, el, DEG)
+    flat = row * proj.width + col
+    pix_wall = np.zeros(proj.height * proj.width, dtype=np.int16)
+    cos = _cos_incidence(proj, [WALL], pix_wall, flat)
+    # Head-on, at 45 degrees and at 79 degrees (u = 20 m on a wall 4 m away).
+    assert cos == pytest.approx([1.0, np.cos(np.radians(45)), np.cos(np.arctan(5.0))],
+                                abs=0.01)
+    assert (cos >= GRAZING_COS).tolist() == [True, True, False]
+
+
+def _opening(box: tuple[float, float, float, float], proj: Projection) -> Opening:
+    uu, zz = np.meshgrid(np.linspace(box[0], box[1], 60), np.linspace(box[2], box[3], 60))
+    az, el, _ = angles_deg(_wall_points(uu.ravel(), zz.ravel()))
+    row, col = pixel_of(az, el, DEG)
+    pixels = np.unique(row * proj.width + col)
+    r, c = np.divmod(pixels, proj.width)
+    rect = Rectangle(corners=np.zeros((4, 3)), center=np.zeros(3), normal=WALL.normal,
+                     u=WALL.u_axis, v=np.array([0.0, 0.0, 1.0]), width_m=box[1] - box[0],
+                     height_m=box[3] - box[2])
+    return Opening(wall=0, rect=rect, box=box, pixels=pixels,
+                   bbox_px=(int(c.min()), int(r.min()), int(c.max()), int(r.max())),
+                   fill=1.0, score=0.0, kind="opening", evidence={})
+
+
+def test_an_opening_with_the_sky_above_it_is_no_hole_in_the_wall():
+    # A wall up to z = 2.5 with a window in it; above z = 1.6 in another case, nothing.
+    uu, zz = np.meshgrid(np.arange(-2.0, 2.0, 0.01), np.arange(-1.5, 2.5, 0.01))
+    u, z = uu.ravel(), zz.ravel()
+    window = (np.abs(u) < 0.6) & (z > 0.0) & (z < 1.5)
+    box = (-0.6, 0.6, 0.0, 1.5)
+    with_lintel = _projection(_wall_points(u[~window], z[~window]))
+    assert not _open_above(_opening(box, with_lintel), WALL, with_lintel)
+    roofline = ~window & (z < 1.5)
+    under_sky = _projection(_wall_points(u[roofline], z[roofline]))
+    assert _open_above(_opening(box, under_sky), WALL, under_sky)
+
+
+def _glazing(mullion: bool, *, scatter: float = 0.0, seed: int = 0):
+    """A 2.4 x 1.5 m window 0.15 m behind a wall's face; with a 7 cm mullion in its
+    middle, and ``scatter``: the share of rays returning from the pane itself."""
+    rng = np.random.default_rng(seed)
+    uu, zz = np.meshgrid(np.arange(-1.2, 1.2, 0.012), np.arange(0.0, 1.5, 0.012))
+    u, z = uu.ravel(), zz.ravel()
+    on_mullion = np.abs(u) < 0.035 if mullion else np.zeros(len(u), dtype=bool)
+    pane = rng.random(len(u)) < scatter
+    depth = np.where(on_mullion | pane, 0.15, 3.0)  # behind the pane: the room
+    return _wall_points(u, z, depth), np.ones(len(u), dtype=bool)
+
+
+def test_a_mullion_splits_a_window_into_its_two_panes():
+    rel, bright = _glazing(True)
+    proj = _projection(rel)
+    op = _opening((-1.2, 1.2, 0.0, 1.5), proj)
+    parts = split_at_frames(op, WALL, proj, rel, bright, footprint_m=(0.014, 0.014))
+    assert len(parts) == 2
+    left, right = sorted(p.box for p in parts)
+    assert left[1] == pytest.approx(-0.035, abs=0.03)
+    assert right[0] == pytest.approx(0.035, abs=0.03)
+    assert len(parts[0].pixels) + len(parts[1].pixels) <= len(op.pixels)
+
+
+def test_panes_that_return_at_random_and_dim_mullions_split_nothing():
+    # A pane returning from a third of its rays near normal incidence has no mullion.
+    rel, bright = _glazing(False, scatter=0.35)
+    proj = _projection(rel)
+    op = _opening((-1.2, 1.2, 0.0, 1.5), proj)
+    assert split_at_frames(op, WALL, proj, rel, bright, footprint_m=(0.014, 0.014)) == [op]
+    # The same mullion, but its returns dim (a glass return): no frame member.
+    rel, bright = _glazing(True)
+    assert split_at_frames(op, WALL, proj, rel, np.zeros_like(bright),
+                           footprint_m=(0.014, 0.014)) == [op]
