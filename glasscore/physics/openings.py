@@ -27,6 +27,7 @@ from glasscore.physics.walls import Wall
 from glasscore.projection import Projection, angles_deg, direction_of, pixel_of
 
 GIANT_OPENING_SHARE = 0.4
+MAX_MERGED_SHARE = 1.2
 
 
 @dataclass
@@ -151,23 +152,28 @@ ABOVE_STRIP_M = 0.2
 
 
 def _open_above(op: Opening, wall: Wall, proj: Projection) -> bool:
-    """Whether the opening is open to the sky at its top: most rays just above it, on the
-    wall's plane, brought nothing back. A window or a door has a lintel above it (or a
-    ceiling, for floor-to-ceiling glass), which returns; the sky above a lower roof
-    between two taller neighbours, inside a street facade's rectangle, does not."""
+    """Whether the opening is open to the sky at its top: across most of its width, no
+    ray just above it, on the wall's plane, brought anything back. A window or a door
+    has a lintel above it (or a ceiling, for floor-to-ceiling glass), which returns; the
+    sky above a lower roof between two taller neighbours, inside a street facade's
+    rectangle, does not."""
     u0, u1, _, z1 = op.box
     r0, r1 = op.bbox_px[1], op.bbox_px[3]
     rows_m = (op.box[3] - op.box[2]) / max(r1 - r0 + 1, 1)
     strip = max(ABOVE_STRIP_M, 2.0 * rows_m)
-    uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z1 + 0.25 * strip, z1 + strip, 3))
+    # Rows of samples from just above the edge to the strip's top, columns across the
+    # opening: a column is closed where any of its samples returned (a transom between
+    # two stacked panes is a few centimetres high, and the pane above returns nothing).
+    uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z1 + 0.1 * strip, z1 + strip, 8))
     pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
     pts[:, 2] = zz.reshape(-1)
     az, el, _ = angles_deg(pts)
     row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)
-    ok = (row >= 0) & (row < proj.height)
-    if not ok.any():
-        return True
-    return bool(np.mean(proj.count.reshape(-1)[row[ok] * proj.width + col[ok]] == 0) >= 0.5)
+    inside = ((row >= 0) & (row < proj.height)).reshape(uu.shape)
+    returned = np.zeros(uu.shape, dtype=bool)
+    flat = (row * proj.width + col).reshape(uu.shape)
+    returned[inside] = proj.count.reshape(-1)[flat[inside]] > 0
+    return bool(np.mean(~returned.any(axis=0)) >= 0.5)
 
 
 def box_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
@@ -263,8 +269,16 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     ops = list(parts)
     # Panes of a curtain wall are alike: where a wall has a grid of them, two pieces that
     # are each nearly a whole pane are two panes with an occluded mullion between them.
-    typical = (np.median([o.box[1] - o.box[0] for o in ops]),
-               np.median([o.box[3] - o.box[2] for o in ops])) if len(ops) >= 4 else None
+    # A pane is no larger than the wall's large pieces: two pieces join only where the
+    # result is no more than MAX_MERGED_SHARE times the area-weighted median size of the
+    # pieces along the join. Two near-whole panes with an occluded mullion between them
+    # stay apart, and the fragments an occluder leaves (often most of the pieces, but
+    # little of their area) do not shrink that size as a plain median would.
+    typical = None
+    if len(ops) >= 4:
+        areas = np.array([(o.box[1] - o.box[0]) * (o.box[3] - o.box[2]) for o in ops])
+        typical = tuple(_weighted_median(np.array([o.box[hi] - o.box[lo] for o in ops]), areas)
+                        for lo, hi in ((0, 1), (2, 3)))
     grids = _separator_grid(ops, wall, proj, cls_img)
     changed = True
     while changed:
@@ -279,8 +293,8 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                     tol = max(0.15, 0.15 * size)
                     if abs(a[olo] - b[olo]) > tol or abs(a[ohi] - b[ohi]) > tol:
                         continue
-                    if typical is not None and min(a[hi] - a[lo], b[hi] - b[lo]) >= \
-                            0.75 * typical[axis]:
+                    if typical is not None and max(a[hi], b[hi]) - min(a[lo], b[lo]) > \
+                            MAX_MERGED_SHARE * typical[axis]:
                         continue
                     first, second, gap, g = _gap_box(a, b, axis)
                     if gap > params.bridge_m:
@@ -291,6 +305,15 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                     if gap > 0.02:
                         occluded, on_wall = box_classes(wall, proj, cls_img, g)
                         if occluded < 0.6 or on_wall > 0.2:
+                            continue
+                    else:
+                        # Touching pieces: the pixels between them were no through
+                        # pixels. Wall there (a mullion narrower than a pixel) keeps
+                        # them apart; an occluder's edge does not.
+                        _, _, _, g = _gap_box(a, b, axis, pad=0.5 * _pixel_size(
+                            ops[i], axis))
+                        _, on_wall = box_classes(wall, proj, cls_img, g)
+                        if on_wall > 0.2:
                             continue
                     box = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
                     area_a = (a[1] - a[0]) * (a[3] - a[2]) * ops[i].fill
@@ -311,7 +334,78 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                     break
             if changed:
                 break
-    return ops
+    return _completed_to_grid(ops, wall, proj, cls_img, grids, params=params)
+
+
+def _pixel_size(op: Opening, axis: int) -> float:
+    """The size on the wall of one of the opening's pixels along ``axis`` (0: u, 1: z)."""
+    c0, r0, c1, r1 = op.bbox_px
+    if axis == 0:
+        return (op.box[1] - op.box[0]) / (c1 - c0 + 1)
+    return (op.box[3] - op.box[2]) / (r1 - r0 + 1)
+
+
+def _overlap(a: list[float] | tuple[float, ...], b: tuple[float, float, float, float]) -> bool:
+    """Whether two wall boxes ``(u0, u1, z0, z1)`` overlap with positive area."""
+    return min(a[1], b[1]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[2], b[2])
+
+
+def _weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+    order = np.argsort(values)
+    cum = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
+                       cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
+                       *, params: OpeningsParams) -> list[Opening]:
+    """Each pane cut short by an occluder in front, grown to its wall's separator grid.
+
+    On a wall with a regular grid of mullions (transoms), a column standing in front of
+    one hides the edge of the pane beside it: the pane is found only as far as the
+    column's shadow. Where the strip between an edge and the next separator line beyond
+    it is mostly occluded, no more than ``bridge_m`` wide and free of other pieces, the
+    edge moves to that line. The grid comes from the separators seen elsewhere on the wall.
+    """
+    out = []
+    for op in ops:
+        box = list(op.box)
+        for axis in (0, 1):
+            grid = grids[axis]
+            if grid is None:
+                continue
+            x0, step = grid
+            for side in (0, 1):
+                i = 2 * axis + side
+                edge = box[i]
+                k = np.floor((edge - x0) / step) + (1 if side else 0)
+                line = x0 + k * step
+                if side == 0 and line > edge - 0.05:
+                    line -= step
+                if side == 1 and line < edge + 0.05:
+                    line += step
+                gap = abs(line - edge)
+                if not 0.05 <= gap <= params.bridge_m:
+                    continue
+                strip = list(box)
+                strip[2 * axis], strip[2 * axis + 1] = sorted((edge, line))
+                if any(_overlap(strip, other.box) for other in ops if other is not op):
+                    continue  # the strip holds another pane's piece: not this pane's
+                occluded, _ = box_classes(wall, proj, cls_img,
+                                          (strip[0], strip[1], strip[2], strip[3]))
+                if occluded >= 0.6:
+                    box[i] = float(line)
+        lo_u, hi_u = max(box[0], wall.u_range[0]), min(box[1], wall.u_range[1])
+        lo_z, hi_z = max(box[2], wall.z_range[0]), min(box[3], wall.z_range[1])
+        grown = (lo_u, hi_u, lo_z, hi_z)
+        if grown == op.box:
+            out.append(op)
+            continue
+        # The fill stays: what the occluder hides is unknown, not wall.
+        out.append(Opening(wall=op.wall, rect=_rect_on_wall(wall, grown), box=grown,
+                           pixels=op.pixels, bbox_px=op.bbox_px, fill=op.fill,
+                           score=op.score, kind=op.kind, evidence=op.evidence))
+    return out
 
 
 #: Edge refinement: points deeper than this behind the wall's face are the opening's

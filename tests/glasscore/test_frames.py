@@ -127,3 +127,54 @@ def test_panes_that_return_at_random_and_dim_mullions_split_nothing():
     rel, bright = _glazing(True)
     assert split_at_frames(op, WALL, proj, rel, np.zeros_like(bright),
                            footprint_m=(0.014, 0.014)) == [op]
+
+
+def _class_image(proj: Projection, occluded: tuple[float, float]) -> np.ndarray:
+    """Classes (H * W,) of the wall y = 4 seen from the origin: occluded (3) between
+    u = occluded[0] and occluded[1], on the wall (1) elsewhere."""
+    uu, zz = np.meshgrid(np.arange(-3.0, 3.0, 0.01), np.arange(-1.5, 2.5, 0.01))
+    u, z = uu.ravel(), zz.ravel()
+    az, el, _ = angles_deg(_wall_points(u, z))
+    row, col = pixel_of(az, el, DEG)
+    img = np.zeros(proj.height * proj.width, dtype=np.int8)
+    img[row * proj.width + col] = np.where((u > occluded[0]) & (u < occluded[1]), 3, 1)
+    return img
+
+
+def test_a_pane_cut_short_by_a_column_grows_to_the_mullion_grid():
+    from glasscore.params import OpeningsParams
+    from glasscore.physics.openings import _completed_to_grid
+
+    proj = _projection(_wall_points(np.array([0.0]), np.array([0.0])))
+    params = OpeningsParams()
+    grids = ((-1.2, 1.2), None)  # mullions at u = -1.2, 0, 1.2, 2.4
+    cut = _opening((0.1, 0.8, 0.0, 1.5), proj)  # the pane 0..1.2, seen only to 0.8
+    behind_column = _class_image(proj, (0.8, 1.25))
+    grown = _completed_to_grid([cut], WALL, proj, behind_column, grids, params=params)[0]
+    assert grown.box == pytest.approx((0.1, 1.2, 0.0, 1.5))
+    assert grown.fill == cut.fill
+    # Where the strip shows the wall itself, the edge is the pane's.
+    wall_seen = _class_image(proj, (5.0, 6.0))
+    kept = _completed_to_grid([cut], WALL, proj, wall_seen, grids, params=params)[0]
+    assert kept.box == cut.box
+
+
+def test_touching_pieces_stay_apart_where_the_wall_shows_between_them():
+    from glasscore.params import OpeningsParams
+    from glasscore.physics.openings import _merge_split_panes
+
+    proj = _projection(_wall_points(np.array([0.0]), np.array([0.0])))
+    params = OpeningsParams()
+    left, right = _opening((-1.0, 0.0, 0.0, 1.5), proj), _opening((0.0, 1.0, 0.0, 1.5), proj)
+    # A mullion narrower than a pixel: a thin line of wall between the two pieces.
+    mullion = _class_image(proj, (5.0, 6.0))  # all on the wall ...
+    mullion[mullion == 1] = 2  # ... but through everywhere except a 2 cm line at u = 0
+    uu, zz = np.meshgrid(np.arange(-0.01, 0.011, 0.002), np.arange(-1.5, 2.5, 0.01))
+    az, el, _ = angles_deg(_wall_points(uu.ravel(), zz.ravel()))
+    row, col = pixel_of(az, el, DEG)
+    mullion[row * proj.width + col] = 1
+    assert len(_merge_split_panes([left, right], WALL, proj, mullion, params=params)) == 2
+    # A post in front instead (occluded): one pane behind it.
+    post = _class_image(proj, (-0.02, 0.02))
+    post[post == 1] = 2
+    assert len(_merge_split_panes([left, right], WALL, proj, post, params=params)) == 1
