@@ -37,7 +37,9 @@ range and intensity per pixel (H * W,) from
   candidates that :mod:`glasscore.physics.kinds` picks from.
 
 Mirrored points at floor or ceiling height are not tested: a horizontal surface
-mirrored about a vertical plane lands on itself and would match for any opening.
+mirrored about a vertical plane lands on itself and would match for any opening. Nor
+are the opening's own jambs (points at its edges, within ``JAMB_DEPTH_M`` of the wall's
+face): perpendicular to the wall, they land on themselves the same way.
 """
 
 from __future__ import annotations
@@ -56,6 +58,11 @@ from glasscore.projection import Projection, angles_deg, pixel_of
 
 REVEAL_DEPTH_M = 0.3
 DIM_GHOST_RATIO = 0.45
+#: The reflection test leaves out points at the opening's edges (within JAMB_BAND_M of
+#: them along the wall) no deeper behind the wall's face than a reveal (plus the
+#: matching tolerance): the jambs, head and sill, whose images lie in the wall itself.
+JAMB_DEPTH_M = REVEAL_DEPTH_M
+JAMB_BAND_M = 0.15
 #: Control planes of the chance test: the wall's plane shifted (m, positive behind) to
 #: where no pane is (beyond the reveal search, and in front of the wall), and turned
 #: about the vertical through the opening's centre (degrees). Shifting a mirror plane by
@@ -159,7 +166,16 @@ def measure(op: Opening, points: NDArray[np.float64], scanner: NDArray[np.float6
     is_behind = c == BEHIND
     z_floor, z_ceil = z_band
     in_band = (rel[:, 2] > z_floor + 0.15) & (rel[:, 2] < z_ceil - 0.15)
-    test_idx = np.flatnonzero(is_behind & in_band)
+    # So are the opening's own jambs, head and sill: surfaces across the wall at its
+    # edges, just behind the face. Mirrored about any plane the search tries they land
+    # on themselves, inside the wall's thickness (an open shop door's jambs matched 6 %
+    # of its rays, 37 times the chance rate).
+    local = rel - op.rect.center
+    off_u = np.abs(np.abs(local @ op.rect.u) - 0.5 * op.rect.width_m)
+    off_v = np.abs(np.abs(local @ op.rect.v) - 0.5 * op.rect.height_m)
+    jamb = (((off_u <= JAMB_BAND_M) | (off_v <= JAMB_BAND_M))
+            & (-(local @ op.rect.normal) < JAMB_DEPTH_M + params.reflection_tol_m))
+    test_idx = np.flatnonzero(is_behind & in_band & ~jamb)
     beh = rel[test_idx]
     n_tested = len(beh)
     n_reflect = 0

@@ -151,7 +151,12 @@ def decide_kind(ev: Evidence, /, *, params: OpeningsParams) -> KindDecision:
     # are pane evidence enough.
     # Dim ghosts outweigh the passage rule only where they beat the dim matches about
     # the control planes: a passage into a furnished room matches dimly by chance too.
-    dim_beats_chance = ev.n_dim >= CHANCE_FACTOR * ev.chance_dim
+    # And the reflections as a whole must beat chance too: behind a furnished passage
+    # the dim things of the room beyond match dimly more often about the opening's plane
+    # than about any one control plane (3.6 times on a simulated apartment), while all
+    # matches together stay at the chance rate (margin 0.003-0.014).
+    dim_beats_chance = (ev.n_dim >= CHANCE_FACTOR * ev.chance_dim
+                        and strengths.get("reflections_above_chance", 0.0) >= 1.0)
     strong = {k: v for k, v in ghosts.items()
               if (k == "dim_reflections" and dim_beats_chance)
               or (k == "dim_through" and v >= DIM_THROUGH_OVER_PASSAGE)}

@@ -68,6 +68,18 @@ def test_glass_door_with_dim_ghosts_stays_glass():
                        ghost_ratio=0.2, n_dim=60)
     d = decide_kind(door, params=PARAMS)
     assert d.kind == "glass" and d.basis == ("dim_reflections",)
+
+
+def test_furnished_passage_with_dim_matches_at_the_chance_rate_is_no_glass_door():
+    # The simulated apartment's passage: dim matches 3.6 times those about the best
+    # control plane, but all matches together at the chance rate (0.072 against 0.069).
+    passage = _reflecting(0.072, 0.069, floor_gap_m=0.09, top_above_floor_m=2.1,
+                          has_intensity=True, ghost_ratio=1.0, n_dim=319, chance_dim=88)
+    d = decide_kind(passage, params=PARAMS)
+    assert d.kind == "opening" and "reaches_floor" in d.basis
+    # A glass door's reflections beat chance as a whole too.
+    door = dataclasses.replace(passage, reflection_fraction=0.25, n_reflect=75)
+    assert decide_kind(door, params=PARAMS).kind == "glass"
     assert d.confidence > NO_INTENSITY_MAX_CONFIDENCE
 
 
