@@ -181,8 +181,13 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         sel = (u >= u_range[0]) & (u <= u_range[1])
         if sel.sum() < 30:
             continue
-        z_range = (max(float(np.percentile(zz[sel], 0.5)), float(z_lo) - 0.5),
-                   min(float(np.percentile(zz[sel], 99.5)), float(z_hi) + 0.5))
+        # The height: the facing points' own percentiles (robust to a stray point), grown
+        # over the facing points that continue them closely, as the extent along the
+        # wall is. No cap from the scan's overall height range: on a street, a narrow
+        # tall building's top floors lie above the 99th percentile of the whole scan.
+        z_range = _extend_run((float(np.percentile(zz[sel], 0.5)),
+                               float(np.percentile(zz[sel], 99.5))), zz[sel],
+                              gap=EXTEND_GAP_M)
         if (u_range[1] - u_range[0] < params.min_wall_extent_m
                 or z_range[1] - z_range[0] < params.min_wall_extent_m):
             continue

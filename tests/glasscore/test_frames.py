@@ -178,3 +178,25 @@ def test_touching_pieces_stay_apart_where_the_wall_shows_between_them():
     post = _class_image(proj, (-0.02, 0.02))
     post[post == 1] = 2
     assert len(_merge_split_panes([left, right], WALL, proj, post, params=params)) == 1
+
+
+def test_a_street_facade_keeps_the_top_of_its_tallest_building():
+    from glasscore.params import OpeningsParams
+    from glasscore.physics.walls import find_walls
+
+    # A facade 8 m in front of the scanner: a 30 m row 7.5 m high, and one narrow
+    # building going on to 12 m, far less than 1 % of the points: the scan's own 99th
+    # height percentile lies in the low row.
+    rng = np.random.default_rng(3)
+    low = np.column_stack([rng.uniform(-15, 15, 60_000), np.full(60_000, 8.0),
+                           rng.uniform(-1.5, 6.0, 60_000)])
+    tall = np.column_stack([rng.uniform(0.0, 0.5, 400), np.full(400, 8.0),
+                            rng.uniform(6.0, 12.0, 400)])
+    pts = np.vstack([low, tall])
+    normals = np.tile([0.0, -1.0, 0.0], (len(pts), 1))
+    walls = find_walls(pts, normals, params=OpeningsParams(), step_deg=0.2,
+                       n_total=len(pts))
+    assert len(walls) >= 1
+    facade = walls[0]
+    assert facade.c == pytest.approx(-8.0, abs=0.02)
+    assert facade.z_range[1] > 11.5
