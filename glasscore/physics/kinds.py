@@ -8,7 +8,8 @@ Two numbers tell the three kinds apart. The ghost fraction f: of the testable
 behind-points, how many are mirror images of surfaces the scanner saw. The ghost density
 g: matched reflections per ray that went into the opening.
 
-- ``mirror``: nearly every ray comes back as a ghost (f and g high);
+- ``mirror``: nearly every ray comes back as a ghost (f and g high), and, where the
+  file has intensity, the ghosts are about as bright as what they image;
 - ``glass``: a minority of rays reflect (g low, f > 0) or the pane itself returns;
 - ``opening``: no ghosts at all, or many imperfect matches (g high, f not near 1),
   which a layout that repeats itself across the wall produces by coincidence (side rooms
@@ -23,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.params import OpeningsParams
-from glasscore.physics.evidence import Evidence
+from glasscore.physics.evidence import DIM_GHOST_RATIO, Evidence
 
 MIRROR_DENSITY = 0.4
 DIM_GHOST_SHARE = 0.03
@@ -124,9 +125,16 @@ def decide_kind(ev: Evidence, /, *, params: OpeningsParams) -> KindDecision:
     chance rate. A passage (reaching the floor, a door high) without pane evidence is
     an ``opening`` whatever its reflections.
     """
+    # A mirror's images are nearly as bright as what they image (a silvered mirror
+    # reflects most of the light); glass reflects a few per cent, so a window that
+    # looks out at the sky, whose only returns behind the pane are its reflections,
+    # shows as many images, but dim ones.
+    dim_images = (ev.has_intensity and np.isfinite(ev.ghost_ratio)
+                  and ev.ghost_ratio < DIM_GHOST_RATIO)
     if (ev.n_tested >= 20 and ev.reflection_fraction >= params.mirror_fraction
             and ev.reflection_density >= MIRROR_DENSITY
-            and ev.perpendicular_share <= MAX_MIRROR_PERPENDICULAR_SHARE):
+            and ev.perpendicular_share <= MAX_MIRROR_PERPENDICULAR_SHARE
+            and not dim_images):
         s = min(ev.reflection_fraction / params.mirror_fraction,
                 ev.reflection_density / MIRROR_DENSITY)
         return _capped(KindDecision("mirror", _sureness(s), ("mirror_images",)), ev)

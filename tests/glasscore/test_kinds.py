@@ -159,3 +159,12 @@ def test_each_new_piece_of_evidence_can_be_switched_off():
     outside = _evidence(empty_share=0.8, n_behind=20, n_beyond=20)
     assert decide_kind(outside, params=dataclasses.replace(PARAMS, outside_views=False)
                        ).kind == "opening"
+
+
+def test_a_window_to_the_sky_with_dim_images_is_glass_not_a_mirror():
+    # Behind a window that looks out at nothing, its reflections are all that returns:
+    # nearly every behind-point is an image, as behind a mirror, but a dim one.
+    sky_window = _reflecting(0.92, 0.2, has_intensity=True, ghost_ratio=0.1, n_dim=270)
+    assert decide_kind(sky_window, params=PARAMS).kind == "glass"
+    mirror = dataclasses.replace(sky_window, ghost_ratio=0.9, n_dim=5)
+    assert decide_kind(mirror, params=PARAMS).kind == "mirror"
