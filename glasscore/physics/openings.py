@@ -484,6 +484,9 @@ FRAME_BACK_M = 0.35
 FRAME_RUN_SHARE = 0.6
 PANE_RUN_SHARE = 0.3
 MIN_PANE_M = 0.25
+#: ... and a member is no wider than this, or two strips where those are wider (a
+#: mullion may straddle two).
+MAX_FRAME_M = 0.3
 #: ... and the member's run is this many times its panes' (returns scattered over a
 #: pane, which it gives near normal incidence, fill strips at random, none much more
 #: than its neighbours).
@@ -580,7 +583,8 @@ def _split_box(box: tuple[float, float, float, float], u: NDArray[np.float64],
             j += 1
         a, b, k0 = lo + k * step, lo + (j + 1) * step, k
         k = j + 1
-        if b - a > 0.3 or a - lo < MIN_PANE_M or hi - b < MIN_PANE_M:
+        if (j - k0 + 1) * step > max(MAX_FRAME_M, 2 * step) + 1e-9 \
+                or a - lo < MIN_PANE_M or hi - b < MIN_PANE_M:
             continue  # too wide for a mullion (a wall between two openings), or at an edge
         n_side = max(round(MIN_PANE_M / step), 1)
         left, right = share[max(k0 - n_side, 0):k0], share[j + 1:j + 1 + n_side]

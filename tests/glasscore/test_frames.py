@@ -200,3 +200,13 @@ def test_a_street_facade_keeps_the_top_of_its_tallest_building():
     facade = walls[0]
     assert facade.c == pytest.approx(-8.0, abs=0.02)
     assert facade.z_range[1] > 11.5
+
+
+def test_a_mullion_splits_panes_on_a_coarse_grid_too():
+    # A ring lidar's bins are 0.17 m wide on the wall here: the mullion's strip and its
+    # neighbour together are wider than a mullion, and must still count as one.
+    rel, bright = _glazing(True)
+    proj = _projection(rel)
+    op = _opening((-1.13, 1.27, 0.0, 1.5), proj)  # the mullion straddles two strips
+    parts = split_at_frames(op, WALL, proj, rel, bright, footprint_m=(0.17, 0.2))
+    assert len(parts) == 2
