@@ -23,7 +23,7 @@ from glasscore.frustum import split_by_label
 from glasscore.geometry import Rectangle
 from glasscore.params import OpeningsParams
 from glasscore.physics.rays import Classes
-from glasscore.physics.walls import Wall
+from glasscore.physics.walls import Wall, weighted_median
 from glasscore.projection import Projection, angles_deg, direction_of, pixel_of
 
 GIANT_OPENING_SHARE = 0.4
@@ -165,15 +165,18 @@ def _open_above(op: Opening, wall: Wall, proj: Projection) -> bool:
     # opening: a column is closed where any of its samples returned (a transom between
     # two stacked panes is a few centimetres high, and the pane above returns nothing).
     uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z1 + 0.1 * strip, z1 + strip, 8))
+    returned = proj.count.reshape(-1)[_sample_pixels(wall, proj, uu, zz)] > 0
+    return bool(np.mean(~returned.any(axis=0)) >= 0.5)
+
+
+def _sample_pixels(wall: Wall, proj: Projection, uu: NDArray[np.float64],
+                   zz: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Flat pixel index of each point ``(uu, zz)`` of the wall (any shape, kept)."""
     pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
     pts[:, 2] = zz.reshape(-1)
     az, el, _ = angles_deg(pts)
-    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)
-    inside = ((row >= 0) & (row < proj.height)).reshape(uu.shape)
-    returned = np.zeros(uu.shape, dtype=bool)
-    flat = (row * proj.width + col).reshape(uu.shape)
-    returned[inside] = proj.count.reshape(-1)[flat[inside]] > 0
-    return bool(np.mean(~returned.any(axis=0)) >= 0.5)
+    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)  # rows clipped into the image
+    return (row * proj.width + col).reshape(uu.shape)
 
 
 def box_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
@@ -181,11 +184,7 @@ def box_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
     """Fractions of (occluded, on-wall) pixels over a grid of samples in a wall box."""
     u0, u1, z0, z1 = box
     uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z0, z1, 9))
-    pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
-    pts[:, 2] = zz.reshape(-1)
-    az, el, _ = angles_deg(pts)
-    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)
-    c = cls_img[row * proj.width + col]
+    c = cls_img[_sample_pixels(wall, proj, uu, zz)]
     return float(np.mean(c == 3)), float(np.mean(c == 1))
 
 
@@ -277,7 +276,7 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     typical = None
     if len(ops) >= 4:
         areas = np.array([(o.box[1] - o.box[0]) * (o.box[3] - o.box[2]) for o in ops])
-        typical = tuple(_weighted_median(np.array([o.box[hi] - o.box[lo] for o in ops]), areas)
+        typical = tuple(weighted_median(np.array([o.box[hi] - o.box[lo] for o in ops]), areas)
                         for lo, hi in ((0, 1), (2, 3)))
     grids = _separator_grid(ops, wall, proj, cls_img)
     changed = True
@@ -350,12 +349,6 @@ def _overlap(a: list[float] | tuple[float, ...], b: tuple[float, float, float, f
     return min(a[1], b[1]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[2], b[2])
 
 
-def _weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
-    order = np.argsort(values)
-    cum = np.cumsum(weights[order])
-    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
-
-
 def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                        cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
                        *, params: OpeningsParams) -> list[Opening]:
@@ -414,6 +407,20 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
 FACE_DEPTH_M = 0.08
 
 
+def _cut_with_wall(wall: Wall, rel: NDArray[np.float64], /,
+                   ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64],
+                              NDArray[np.float64]]:
+    """Each point's ray (``rel`` (K, 3), relative to the scanner) cut with the wall's
+    plane: which rays meet it, and for those the crossing's ``u`` and ``z`` and the
+    point's depth behind the wall's face (> 0 behind; the normal points at the scanner)."""
+    dot = rel[:, :2] @ wall.normal[:2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = wall.c / dot
+    ok = np.isfinite(t) & (t > 0)
+    cross = rel[ok] * t[ok, None]
+    return ok, cross @ wall.u_axis, cross[:, 2], wall.c - dot[ok]
+
+
 def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
                *, footprint_m: tuple[float, float]) -> Opening:
     """The opening's box with each edge moved to where the points say it is.
@@ -431,15 +438,7 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     points close to the wall's face (a flush pane) looks like wall here, so the points
     cannot show that the pixel box is too large.
     """
-    dot = rel[:, :2] @ wall.normal[:2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = wall.c / dot
-    ok = np.isfinite(t) & (t > 0)
-    rel, t, dot = rel[ok], t[ok], dot[ok]
-    depth = wall.c - dot  # > 0 behind the wall's face (the normal points at the scanner)
-    cross = rel * t[:, None]
-    u = cross @ wall.u_axis
-    z = cross[:, 2]
+    _, u, z, depth = _cut_with_wall(wall, rel)
     deep = depth > FACE_DEPTH_M
     face = (depth <= FACE_DEPTH_M) & (depth >= -FACE_DEPTH_M)
     box = list(op.box)
@@ -509,15 +508,8 @@ def split_at_frames(op: Opening, wall: Wall, proj: Projection, rel: NDArray[np.f
     narrower than the gap between two samples may leave no return at all and stays
     unsplit.
     """
-    dot = rel[:, :2] @ wall.normal[:2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = wall.c / dot
-    ok = np.isfinite(t) & (t > 0)
-    rel, t, dot, bright = rel[ok], t[ok], dot[ok], bright[ok]
-    depth = wall.c - dot  # > 0 behind the wall's face
-    cross = rel * t[:, None]
-    u, z = cross @ wall.u_axis, cross[:, 2]
-    frame = bright & (depth >= -FRAME_FRONT_M) & (depth <= FRAME_BACK_M)
+    ok, u, z, depth = _cut_with_wall(wall, rel)
+    frame = bright[ok] & (depth >= -FRAME_FRONT_M) & (depth <= FRAME_BACK_M)
     boxes = [op.box]
     for axis in (0, 1):
         out = []

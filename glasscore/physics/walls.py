@@ -195,7 +195,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         # only (area-weighted median cosine below 0.15) mean a band of rays that runs
         # along the plane, an artefact of the scan pattern, not a surface.
         cos_inc = np.abs(c) / np.sqrt(r2[inl][sel])
-        if _weighted_median(cos_inc, area_per[inl][sel]) < MIN_WALL_COS:
+        if weighted_median(cos_inc, area_per[inl][sel]) < MIN_WALL_COS:
             continue
         # The footprint on the plane of each facing point: its ray's cross-section over
         # the cosine of incidence (capped where the ray grazes the plane).
@@ -210,7 +210,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     return walls
 
 
-def _weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+    """The median of ``values`` weighted by ``weights``."""
     order = np.argsort(values)
     cum = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
