@@ -96,3 +96,10 @@ def in_rectangle_slab(points_rel: NDArray[np.floating], rect: Rectangle, /, *, g
     du, dv, dn = rel @ rect.u, rel @ rect.v, rel @ rect.normal
     return ((np.abs(dn) <= slab_m) & (np.abs(du) <= rect.width_m / 2 + grow_m)
             & (np.abs(dv) <= rect.height_m / 2 + grow_m))
+
+
+def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+    """The median of ``values`` weighted by ``weights``."""
+    order = np.argsort(values)
+    cum = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])

@@ -20,10 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.frustum import split_by_label
-from glasscore.geometry import Rectangle
+from glasscore.geometry import Rectangle, weighted_median
 from glasscore.params import OpeningsParams
 from glasscore.physics.rays import Classes
-from glasscore.physics.walls import Wall, weighted_median
+from glasscore.physics.walls import Wall
 from glasscore.projection import Projection, angles_deg, direction_of, pixel_of
 
 GIANT_OPENING_SHARE = 0.4

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore.geometry import weighted_median
 from glasscore.params import OpeningsParams
 from glasscore.projection import CHUNK, Projection
 
@@ -208,13 +209,6 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     walls = _drop_screens(walls)
     log.info("%d wall planes", len(walls))
     return walls
-
-
-def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
-    """The median of ``values`` weighted by ``weights``."""
-    order = np.argsort(values)
-    cum = np.cumsum(weights[order])
-    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
 def _drop_screens(walls: list[Wall]) -> list[Wall]:
