@@ -10,6 +10,7 @@ Examples
 """
 
 from glasscore.errors import Cancelled, GlassError
+from glasscore.fusion import FusedWindow, fuse_windows
 from glasscore.io import Scan, read_scan
 from glasscore.outputs import resolve_scanner, write_outputs
 from glasscore.params import Params, get_preset, preset_names, with_overrides
@@ -20,11 +21,13 @@ __all__ = [
     "Cancelled",
     "Candidate",
     "DetectionResult",
+    "FusedWindow",
     "GlassError",
     "Params",
     "Scan",
     "Window",
     "detect",
+    "fuse_windows",
     "get_preset",
     "preset_names",
     "read_scan",

@@ -1,0 +1,147 @@
+"""Fusion of the windows several stations found: one window per pane (issue 14, first step).
+
+Input: per scan, its index and its :class:`~glasscore.result.Window` list, all in the
+project's one frame (an E57's posed scans, or scans registered to each other). Output:
+a :class:`FusedWindow` list, one per pane, each with the scans it was seen from.
+
+Two windows of different scans are the same pane when
+
+- their planes agree: normals within ``MAX_ANGLE_DEG`` of each other or of each other's
+  opposite (a glass wall between two rooms is seen from both sides), and each centre
+  within ``MAX_PLANE_OFFSET_M`` of the other's plane;
+- their rectangles overlap in that plane by at least ``MIN_IOU`` (intersection over
+  union). Two stations cut one pane differently (an occluder in front of one of them, a
+  grazing view from the other), so this is looser than the 0.5 of the evaluation.
+
+Windows of one scan are never joined: a station reports a pane once. Groups are the
+connected components of that relation (a union-find over the pairs).
+
+A group's rectangle is refined from all its views: each edge (left, right, bottom, top
+in the plane of the heaviest view) is the weighted median of the views' edges, the weight
+of a view being its ``n_points`` times its kind confidence (0.5 where none is given). Its
+kind is the kind of the greatest total weight; its confidence is that weight's share of
+the group's; its basis is that of its heaviest view of that kind, and its features, the
+heaviest view's, with ``views`` added. A window seen from one station keeps that view.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from glasscore.geometry import weighted_median
+from glasscore.result import Window
+
+MAX_ANGLE_DEG = 10.0
+MAX_PLANE_OFFSET_M = 0.15
+MIN_IOU = 0.3
+
+
+@dataclass(frozen=True)
+class FusedWindow:
+    """One pane: its fused window and the scan indices it was seen from (ascending)."""
+
+    window: Window
+    seen_from: tuple[int, ...]
+
+
+def _weight(w: Window) -> float:
+    conf = w.kind_confidence if w.kind_confidence is not None else 0.5
+    return max(w.n_points, 1) * conf
+
+
+def _axes(w: Window) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The window's in-plane axes: horizontal ``u`` (along the bottom edge) and ``v``."""
+    u = w.corners[1] - w.corners[0]
+    u = u / max(float(np.linalg.norm(u)), 1e-12)
+    v = w.corners[3] - w.corners[0]
+    v = v - (v @ u) * u
+    return u, v / max(float(np.linalg.norm(v)), 1e-12)
+
+
+def _extent(w: Window, origin: NDArray[np.float64], u: NDArray[np.float64],
+            v: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """``(u0, u1, v0, v1)`` of the window's corners in the frame ``origin, u, v``."""
+    rel = w.corners - origin
+    cu, cv = rel @ u, rel @ v
+    return float(cu.min()), float(cu.max()), float(cv.min()), float(cv.max())
+
+
+def same_pane(a: Window, b: Window, /) -> bool:
+    """Whether two windows (of different scans) are views of one pane; see the module
+    docstring."""
+    if abs(float(a.normal @ b.normal)) < np.cos(np.radians(MAX_ANGLE_DEG)):
+        return False
+    if (abs(float((b.center - a.center) @ a.normal)) > MAX_PLANE_OFFSET_M
+            or abs(float((a.center - b.center) @ b.normal)) > MAX_PLANE_OFFSET_M):
+        return False
+    u, v = _axes(a)
+    ea, eb = _extent(a, a.center, u, v), _extent(b, a.center, u, v)
+    iu = max(0.0, min(ea[1], eb[1]) - max(ea[0], eb[0]))
+    iv = max(0.0, min(ea[3], eb[3]) - max(ea[2], eb[2]))
+    inter = iu * iv
+    union = (ea[1] - ea[0]) * (ea[3] - ea[2]) + (eb[1] - eb[0]) * (eb[3] - eb[2]) - inter
+    return union > 0 and inter / union >= MIN_IOU
+
+
+def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[FusedWindow]:
+    """One :class:`FusedWindow` per pane from the windows of several scans; see the
+    module docstring. ``per_scan`` holds ``(scan index, windows)`` pairs. The fused
+    windows are numbered 1.. in the order of their first view."""
+    views = [(scan, w) for scan, ws in per_scan for w in ws]
+    parent = list(range(len(views)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, (si, wi) in enumerate(views):
+        for j in range(i + 1, len(views)):
+            sj, wj = views[j]
+            if si != sj and same_pane(wi, wj):
+                parent[find(j)] = find(i)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(views)):
+        groups.setdefault(find(i), []).append(i)
+    out = []
+    for k, members in enumerate(sorted(groups.values(), key=min), start=1):
+        out.append(FusedWindow(window=_fused([views[i][1] for i in members], k),
+                               seen_from=tuple(sorted({views[i][0] for i in members}))))
+    return out
+
+
+def _fused(ws: list[Window], wid: int) -> Window:
+    weights = np.array([_weight(w) for w in ws])
+    best = ws[int(np.argmax(weights))]
+    totals: dict[str, float] = {}
+    for w, wt in zip(ws, weights, strict=True):
+        totals[w.kind] = totals.get(w.kind, 0.0) + float(wt)
+    kind = max(totals, key=lambda k: totals[k])
+    of_kind = [w for w in ws if w.kind == kind]
+    basis_from = max(of_kind, key=_weight)
+    confidence = totals[kind] / float(weights.sum())
+    if len(ws) == 1:
+        return replace(best, id=wid)
+    u, v = _axes(best)
+    n = best.normal
+    ext = np.array([_extent(w, best.center, u, v) for w in ws])
+    u0, u1, v0, v1 = (weighted_median(ext[:, i], weights) for i in range(4))
+    # The plane: the views' centres, weighted, projected on the heaviest view's normal.
+    depth = float(np.average([(w.center - best.center) @ n for w in ws], weights=weights))
+    origin = best.center + depth * n
+    corners = np.array([origin + u * u0 + v * v0, origin + u * u1 + v * v0,
+                        origin + u * u1 + v * v1, origin + u * u0 + v * v1])
+    features = {**best.features, "views": float(len(ws))}
+    return Window(id=wid, candidate_id=best.candidate_id,
+                  score=float(max(w.score for w in ws)), kind=kind, corners=corners,
+                  center=corners.mean(axis=0), normal=n.copy(), width_m=u1 - u0,
+                  height_m=v1 - v0, n_points=int(sum(w.n_points for w in ws)),
+                  features=features,
+                  kind_confidence=(float(max(confidence, 0.5))
+                                   if any(w.kind_confidence is not None for w in ws) else None),
+                  kind_basis=basis_from.kind_basis)
