@@ -26,7 +26,13 @@ from glasscore.frustum import grow_box, pixel_set_indices, region_indices
 from glasscore.params import OpeningsParams
 from glasscore.physics.evidence import features, measure
 from glasscore.physics.kinds import decide_kind, ghost_points, opening_score
-from glasscore.physics.openings import Opening, refine_box, split_at_frames, wall_openings
+from glasscore.physics.openings import (
+    Opening,
+    pixel_size,
+    refine_box,
+    split_at_frames,
+    wall_openings,
+)
 from glasscore.physics.rays import (
     DIM_RETURN_RATIO,
     Classes,
@@ -103,11 +109,11 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         walls = [walls[k] for k in kept]
     assert cl is not None
     if params.refine_edges or params.split_frames:
-        bright = (None if intensity is None or typical is None
-                  else DIM_RETURN_RATIO * typical)
+        glass_below = (None if intensity is None or typical is None
+                       else DIM_RETURN_RATIO * typical)
         openings = _refined(openings, walls, points, scanner, proj, refine=params.refine_edges,
                             split=params.split_frames, intensity=intensity,
-                            dim_below=bright)
+                            dim_below=glass_below)
     if report:
         report(0.6)
 
@@ -158,9 +164,7 @@ def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.floa
     around = region_indices(proj.pixel, boxes, height=proj.height, width=proj.width)
     out: list[Opening] = []
     for op, idx in zip(openings, around, strict=True):
-        c0, r0, c1, r1 = op.bbox_px
-        u0, u1, z0, z1 = op.box
-        footprint = ((u1 - u0) / (c1 - c0 + 1), (z1 - z0) / (r1 - r0 + 1))
+        footprint = (pixel_size(op, 0), pixel_size(op, 1))
         rel = points[idx] - scanner
         if refine:
             op = refine_box(op, walls[op.wall], rel, footprint_m=footprint)

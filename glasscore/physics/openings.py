@@ -158,9 +158,7 @@ def _open_above(op: Opening, wall: Wall, proj: Projection) -> bool:
     sky above a lower roof between two taller neighbours, inside a street facade's
     rectangle, does not."""
     u0, u1, _, z1 = op.box
-    r0, r1 = op.bbox_px[1], op.bbox_px[3]
-    rows_m = (op.box[3] - op.box[2]) / max(r1 - r0 + 1, 1)
-    strip = max(ABOVE_STRIP_M, 2.0 * rows_m)
+    strip = max(ABOVE_STRIP_M, 2.0 * pixel_size(op, 1))
     # Rows of samples from just above the edge to the strip's top, columns across the
     # opening: a column is closed where any of its samples returned (a transom between
     # two stacked panes is a few centimetres high, and the pane above returns nothing).
@@ -309,7 +307,7 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                         # Touching pieces: the pixels between them were no through
                         # pixels. Wall there (a mullion narrower than a pixel) keeps
                         # them apart; an occluder's edge does not.
-                        _, _, _, g = _gap_box(a, b, axis, pad=0.5 * _pixel_size(
+                        _, _, _, g = _gap_box(a, b, axis, pad=0.5 * pixel_size(
                             ops[i], axis))
                         _, on_wall = box_classes(wall, proj, cls_img, g)
                         if on_wall > 0.2:
@@ -336,7 +334,7 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     return _completed_to_grid(ops, wall, proj, cls_img, grids, params=params)
 
 
-def _pixel_size(op: Opening, axis: int) -> float:
+def pixel_size(op: Opening, axis: int) -> float:
     """The size on the wall of one of the opening's pixels along ``axis`` (0: u, 1: z)."""
     c0, r0, c1, r1 = op.bbox_px
     if axis == 0:
