@@ -42,10 +42,12 @@ MIN_IOU = 0.3
 
 @dataclass(frozen=True)
 class FusedWindow:
-    """One pane: its fused window and the scan indices it was seen from (ascending)."""
+    """One pane: its fused window, the scan indices it was seen from (ascending) and its
+    views as ``(scan index, window id in that scan)`` pairs."""
 
     window: Window
     seen_from: tuple[int, ...]
+    views: tuple[tuple[int, int], ...] = ()
 
 
 def _weight(w: Window) -> float:
@@ -111,7 +113,8 @@ def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[Fu
     out = []
     for k, members in enumerate(sorted(groups.values(), key=min), start=1):
         out.append(FusedWindow(window=_fused([views[i][1] for i in members], k),
-                               seen_from=tuple(sorted({views[i][0] for i in members}))))
+                               seen_from=tuple(sorted({views[i][0] for i in members})),
+                               views=tuple((views[i][0], views[i][1].id) for i in members)))
     return out
 
 

@@ -12,7 +12,7 @@ import logging
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ def check_out_dir(out_dir: Path, /, *, overwrite: bool) -> None:
 
 
 @contextmanager
-def _staging(out_dir: Path) -> Iterator[Path]:
+def staging(out_dir: Path) -> Iterator[Path]:
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.partial-", dir=out_dir.parent))
     try:
@@ -117,11 +117,18 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
     if clean:
         names["clean"] = f"{stem}_clean.las"
     doc = result.to_json(source=str(scan.source), preset=preset, params=to_dict(params))
+    # One scan: seen from it alone (the keys a project of several scans fills; see
+    # glasscore.building).
+    for w in doc["windows"]:
+        w["seen_from"] = [int(scan.scan_index)]
+    doc["scans"] = [{"index": int(scan.scan_index), "name": scan.source.name,
+                     "scanner": [float(v) for v in result.scanner],
+                     "n_points": int(result.n_points), "windows": len(result.windows)}]
     if extra_json:
         doc.update(extra_json)
     labels = {"glass_window_id": result.window_id, "glass_score": result.score,
               "glass_candidate_id": result.candidate_id}
-    with _staging(out) as stage:
+    with staging(out) as stage:
         (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         write_labelled_las(stage / names["las"], scan, labels)
         write_ply(stage / names["ply"], scan.points, scalars=labels)
@@ -130,15 +137,8 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
             write_labelled_las(stage / names["clean"], scan, labels, keep=~result.ghost)
         img_dir = stage / names["images"]
         img_dir.mkdir()
-        _write_images(result, img_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        for name in names.values():
-            target = out / name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-            os.replace(stage / name, target)
+        write_images(result, img_dir)
+        move_into(stage, out, names.values())
         stale = out / f"{stem}_clean.las"
         if not clean and stale.is_file():
             # An earlier --clean run's cloud no longer matches the new windows.json.
@@ -147,7 +147,19 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
     return {role: out / name for role, name in names.items()}
 
 
-def _write_images(result: DetectionResult, folder: Path) -> None:
+def move_into(stage: Path, out: Path, names: Iterable[str]) -> None:
+    """Move the staged files ``names`` into ``out``, replacing what has the same name."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        target = out / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+        os.replace(stage / name, target)
+
+
+def write_images(result: DetectionResult, folder: Path) -> None:
     imgs = result.images
     var = np.asarray(imgs["variance"], dtype=np.float64)
     colour = cv2.applyColorMap(np.asarray(imgs["variance8"], dtype=np.uint8), cv2.COLORMAP_VIRIDIS)

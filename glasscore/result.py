@@ -82,6 +82,21 @@ class Window:
             doc["kind_basis"] = list(self.kind_basis)
         return doc
 
+    @classmethod
+    def from_json(cls, doc: dict[str, Any], /) -> Window:
+        """The window of a ``windows[]`` entry of ``windows.json`` (:meth:`to_json`)."""
+        conf = doc.get("kind_confidence")
+        return cls(id=int(doc["id"]), candidate_id=int(doc["candidate_id"]),
+                   score=float(doc["score"]), kind=str(doc["kind"]),
+                   corners=np.asarray(doc["corners"], dtype=np.float64).reshape(4, 3),
+                   center=np.asarray(doc["center"], dtype=np.float64).reshape(3),
+                   normal=np.asarray(doc["normal"], dtype=np.float64).reshape(3),
+                   width_m=float(doc["width_m"]), height_m=float(doc["height_m"]),
+                   n_points=int(doc["n_points"]),
+                   features={k: float(v) for k, v in doc.get("features", {}).items()},
+                   kind_confidence=None if conf is None else float(conf),
+                   kind_basis=tuple(doc.get("kind_basis", ())))
+
 
 @dataclass
 class DetectionResult:

@@ -12,9 +12,11 @@ scan
 registry
     File suffix -> reader; :data:`SCAN_SUFFIXES` is its list.
 las
-    LAS/LAZ reader, :func:`write_las`, :func:`write_labelled_las`.
+    LAS/LAZ reader, :func:`write_las`, :func:`write_labelled_las`, :func:`write_las_parts`
+    (a project's scans into one file), :func:`stations_of` (which station each point
+    of a registered file came from).
 e57
-    E57 reader (pye57).
+    E57 reader (pye57); :func:`e57_scans` lists a file's scans and poses.
 ply
     PLY reader, :func:`read_ply_properties`, :func:`write_ply`.
 pcd
@@ -22,7 +24,8 @@ pcd
 text
     ASC/XYZ/TXT/PTS reader.
 sidecar
-    :func:`read_sidecar_scanner` (``<stem>.scanner.txt``).
+    :func:`read_sidecar_scanner` (``<stem>.scanner.txt``), :func:`read_stations_file`
+    (a CSV of station positions ``id,x,y,z``).
 atomic
     :func:`atomic_path` (write to a temporary name, then rename).
 
@@ -40,12 +43,13 @@ Examples
 
 from glasscore.io import e57, las, pcd, ply, text
 from glasscore.io.atomic import atomic_path
-from glasscore.io.las import write_labelled_las, write_las
+from glasscore.io.e57 import E57ScanInfo, e57_scans
+from glasscore.io.las import stations_of, write_labelled_las, write_las, write_las_parts
 from glasscore.io.pcd import lzf_decompress
-from glasscore.io.ply import read_ply_properties, write_ply
+from glasscore.io.ply import read_ply_properties, write_ply, write_ply_parts
 from glasscore.io.registry import register, scan_suffixes
-from glasscore.io.scan import LasSource, Scan, read_scan, unit_intensity
-from glasscore.io.sidecar import read_sidecar_scanner
+from glasscore.io.scan import LasSource, LasStations, Scan, read_scan, unit_intensity
+from glasscore.io.sidecar import read_sidecar_scanner, read_stations_file
 
 # The scan formats by suffix, in the order messages list them.
 register(las.read_las, ".las", ".laz")
@@ -58,15 +62,22 @@ SCAN_SUFFIXES = scan_suffixes()
 
 __all__ = [
     "SCAN_SUFFIXES",
+    "E57ScanInfo",
     "LasSource",
+    "LasStations",
     "Scan",
     "atomic_path",
+    "e57_scans",
     "lzf_decompress",
     "read_ply_properties",
     "read_scan",
     "read_sidecar_scanner",
+    "read_stations_file",
+    "stations_of",
     "unit_intensity",
     "write_labelled_las",
     "write_las",
+    "write_las_parts",
     "write_ply",
+    "write_ply_parts",
 ]

@@ -4,11 +4,13 @@ E57 is read).
 Gives ``points`` of shape (N, 3), float64, in the file's frame (the scan's pose applied;
 points flagged invalid dropped), ``intensity`` of shape (N,), float32 scaled to 0..1 by
 the file's intensity limits (else by its maximum), or None, and ``scanner`` of shape (3,),
-the pose's translation, or None.
+the pose's translation, or None. :func:`e57_scans` lists the scans of a file (index,
+name, pose, point count) without reading their points.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +21,20 @@ from glasscore.errors import InputFileError
 from glasscore.io.scan import Scan, first_line
 
 
-def read_e57(p: Path, scan_index: int) -> Scan:
+@dataclass(frozen=True)
+class E57ScanInfo:
+    """One scan of an E57 file, from its header: ``rotation`` is the pose's unit
+    quaternion ``(w, x, y, z)`` (identity without a pose), ``translation`` its
+    translation (None without a pose)."""
+
+    index: int
+    name: str
+    n_points: int
+    translation: tuple[float, float, float] | None
+    rotation: tuple[float, float, float, float]
+
+
+def _open(p: Path) -> Any:
     try:
         import pye57
     except ImportError as exc:
@@ -27,9 +42,46 @@ def read_e57(p: Path, scan_index: int) -> Scan:
             f"reading {p.name!r} needs pye57: install it with pip install 'glasscore[e57]'"
         ) from exc
     try:
-        e57 = pye57.E57(str(p))
+        return pye57.E57(str(p))
     except Exception as exc:  # pye57 raises its own libE57 exception types
         raise InputFileError(f"cannot read {p.name!r} as E57: {first_line(exc)}") from exc
+
+
+def e57_scans(p: Path) -> list[E57ScanInfo]:
+    """The scans of an E57 file, in file order, from their headers only.
+
+    Raises
+    ------
+    InputFileError
+        If the file cannot be read as E57 or holds no scans.
+    """
+    e57 = _open(p)
+    try:
+        count = int(e57.scan_count)
+        out = []
+        for i in range(count):
+            header = e57.get_header(i)
+            try:
+                name = str(header.node["name"].value())
+            except Exception:  # optional element
+                name = f"scan {i}"
+            t = _e57_pose_translation(header)
+            q = tuple(float(v) for v in np.asarray(header.rotation, dtype=np.float64))
+            out.append(E57ScanInfo(index=i, name=name or f"scan {i}",
+                                   n_points=int(header.point_count),
+                                   translation=None if t is None else
+                                   (float(t[0]), float(t[1]), float(t[2])),
+                                   rotation=(q[0], q[1], q[2], q[3])))
+    except Exception as exc:  # libE57 errors are not a stable Python type
+        raise InputFileError(f"cannot read the scan headers of {p.name!r}: "
+                             f"{first_line(exc)}") from exc
+    if not out:
+        raise InputFileError(f"E57 file {p.name!r} holds no scans")
+    return out
+
+
+def read_e57(p: Path, scan_index: int) -> Scan:
+    e57 = _open(p)
     try:
         count = int(e57.scan_count)
         if count == 0:

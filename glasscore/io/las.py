@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from glasscore.checks import finite_bounds
 from glasscore.errors import InputFileError
 from glasscore.io.atomic import atomic_path
-from glasscore.io.scan import LasSource, Scan
+from glasscore.io.scan import LasSource, LasStations, Scan
 
 log = logging.getLogger("glasscore.io")  # the package's name, as its messages always had
 
@@ -42,6 +42,11 @@ def read_las(p: Path) -> Scan:
             pts = np.empty((n, 3), dtype=np.float64)
             raw = np.empty(n if has_intensity else 0, dtype=np.uint16)
             echo = np.empty(n if "return_number" in names else 0, dtype=np.uint8)
+            psid = np.empty(n, dtype=np.uint16)
+            # GPS time as seconds since the first point, float32 (10 ms at a day's range),
+            # only to tell stations apart (:func:`stations_of`).
+            gps = np.empty(n if "gps_time" in names else 0, dtype=np.float32)
+            t0: float | None = None
             start = 0
             for chunk in reader.chunk_iterator(LAS_CHUNK):
                 stop = start + len(chunk)
@@ -56,6 +61,12 @@ def read_las(p: Path) -> Scan:
                     raw[start:stop] = chunk.intensity
                 if echo.size:
                     echo[start:stop] = chunk.return_number
+                psid[start:stop] = chunk.point_source_id
+                if gps.size:
+                    t = np.asarray(chunk.gps_time, dtype=np.float64)
+                    if t0 is None:
+                        t0 = float(t[0]) if t.size else 0.0
+                    gps[start:stop] = t - t0
                 start = stop
     except laspy.errors.LaspyException as exc:
         raise InputFileError(f"cannot read {p.name!r} as LAS/LAZ: {exc}") from exc
@@ -69,24 +80,101 @@ def read_las(p: Path) -> Scan:
     # Only a file with later echoes says anything by its return numbers (many writers
     # leave them 0, or 1 everywhere).
     returns = echo if echo.size and int(echo.max()) > 1 else None
+    stations = stations_of(psid, gps if gps.size else None)
+    del psid, gps
     return Scan(points=pts, intensity=intensity, scanner=None, source=p,
-                las_source=LasSource.of(p, n), return_number=returns)
+                las_source=LasSource.of(p, n), return_number=returns,
+                stations=stations if stations.ids is not None else None)
 
 
 def _las_header(points: NDArray[np.float64], extra: Mapping[str, NDArray[Any]]) -> Any:
+    bounds = finite_bounds(points)
+    return _header_for(bounds, {name: np.asarray(v).dtype for name, v in extra.items()})
+
+
+def _header_for(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+                extra: Mapping[str, np.dtype[Any]]) -> Any:
     import laspy
 
     header = laspy.LasHeader(point_format=1, version="1.4")
-    bounds = finite_bounds(points)
     lo = bounds[0] if bounds is not None else np.zeros(3)
     header.offsets = np.floor(lo)
     header.scales = np.array([1e-4, 1e-4, 1e-4])
     span = (bounds[1] - lo) if bounds is not None else np.zeros(3)
     if np.any(span / 1e-4 > 2**31 - 2):
         header.scales = np.array([1e-3, 1e-3, 1e-3])
-    header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=np.asarray(values).dtype)
-                           for name, values in extra.items()])
+    header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dt)
+                           for name, dt in extra.items()])
     return header
+
+
+#: One part of a cloud written by :func:`write_las_parts`: points (M, 3), intensity (M,)
+#: in 0..1 or None, extra dimensions of shape (M,), and the part's point_source_id.
+LasPart = tuple[NDArray[np.float64], "NDArray[np.floating[Any]] | None",
+                Mapping[str, NDArray[Any]], int]
+
+
+def write_las_parts(path: str | os.PathLike[str], parts: Iterable[LasPart], /, *,
+                    bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+                    extra: Mapping[str, np.dtype[Any]]) -> None:
+    """Write a cloud part by part (one part per scan of a project) to LAS or LAZ, atomically.
+
+    Each part's points get its ``point_source_id`` (the LAS field for the scan a point
+    came from). ``bounds`` (lowest and highest corner of all parts) fix the offsets and
+    scales before the first part is written; ``extra`` names the extra dimensions and
+    their types, which every part gives. Only one part (in chunks of :data:`LAS_CHUNK`)
+    is held at a time.
+    """
+    import laspy
+
+    header = _header_for(bounds, extra)
+    with atomic_path(Path(path)) as tmp, laspy.open(
+            tmp, mode="w", header=header,
+            do_compress=Path(path).suffix.lower() == ".laz") as writer:
+        for pts, intensity, values, source_id in parts:
+            for start in range(0, pts.shape[0], LAS_CHUNK):
+                stop = min(start + LAS_CHUNK, pts.shape[0])
+                block = np.asarray(pts[start:stop], dtype=np.float64)
+                rec = laspy.ScaleAwarePointRecord.zeros(len(block), header=header)
+                rec.x = block[:, 0]
+                rec.y = block[:, 1]
+                rec.z = block[:, 2]
+                rec.point_source_id = np.full(len(block), source_id, dtype=np.uint16)
+                if intensity is not None:
+                    rec.intensity = np.clip(np.asarray(intensity[start:stop]) * 65535.0,
+                                            0, 65535).astype(np.uint16)
+                for name in extra:
+                    rec[name] = values[name][start:stop]
+                if len(rec):
+                    writer.write_points(rec)
+
+
+#: A gap in GPS time longer than this between two points of one LAS file starts a new
+#: station. A terrestrial scanner records its points without pause while it turns (a
+#: 1 MHz scanner's points are microseconds apart); carrying the tripod to the next
+#: station, levelling it and starting the next scan takes minutes. A pause of a minute
+#: therefore never falls inside a scan and always between two.
+GPS_GAP_S = 60.0
+
+
+def stations_of(psid: NDArray[np.uint16], gps: NDArray[np.float32] | None, /, *,
+                gap_s: float = GPS_GAP_S) -> LasStations:
+    """Which station each point came from: its ``point_source_id`` where the file holds
+    more than one value, else runs of GPS time (``gps``: seconds since the file's first
+    point) apart by more than ``gap_s`` (:data:`GPS_GAP_S`), else one station."""
+    values = np.unique(psid)
+    n = psid.shape[0]
+    if values.size > 1:
+        return LasStations("point_source_id", tuple(int(v) for v in values),
+                           psid.astype(np.int64))
+    if gps is not None and n and np.all(np.isfinite(gps)) and float(np.ptp(gps)) > gap_s:
+        # The occupied seconds are few (a scan lasts minutes): find the gaps among them.
+        secs = np.unique(np.floor(gps))
+        cuts = secs[1:][np.diff(secs) > gap_s]
+        if cuts.size:
+            ids = np.searchsorted(cuts, gps, side="right").astype(np.int64)
+            return LasStations("gps_time", tuple(range(cuts.size + 1)), ids)
+    return LasStations("none", (int(values[0]) if values.size else 0,), None)
 
 
 def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /, *,

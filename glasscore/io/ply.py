@@ -12,7 +12,7 @@ own dtype. :func:`write_ply` writes points of shape (N, 3) as double and scalars
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -162,3 +162,37 @@ def write_ply(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
         else:
             fmts = ["%.6f" if dt.kind == "f" else "%d" for _, dt in fields]
             np.savetxt(fh, arr, fmt=fmts)
+
+
+def write_ply_parts(path: str | os.PathLike[str],
+                    parts: Iterable[tuple[NDArray[np.floating[Any]], Mapping[str, NDArray[Any]]]],
+                    /, *, n_points: int, scalars: Mapping[str, np.dtype[Any]]) -> None:
+    """Write a binary PLY part by part (one part per scan of a project), atomically: the
+    header declares ``n_points`` vertices with the ``scalar_<name>`` properties
+    ``scalars``; each part gives points (M, 3) and those scalars, and only one part is
+    held at a time.
+
+    Raises
+    ------
+    ValueError
+        If the parts do not add up to ``n_points``.
+    """
+    fields: list[tuple[str, np.dtype[Any]]] = [("x", np.dtype("<f8")), ("y", np.dtype("<f8")),
+                                               ("z", np.dtype("<f8"))]
+    fields += [(f"scalar_{name}", np.dtype(dt).newbyteorder("<")) for name, dt in scalars.items()]
+    header = ["ply", "format binary_little_endian 1.0", "comment written by glasscore",
+              f"element vertex {n_points}"]
+    header += [f"property {_NP_TO_PLY[dt.str.lstrip('<|')]} {name}" for name, dt in fields]
+    header.append("end_header")
+    written = 0
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as fh:
+        fh.write(("\n".join(header) + "\n").encode("ascii"))
+        for pts, values in parts:
+            arr = np.empty(pts.shape[0], dtype=np.dtype(fields))
+            arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+            for name in scalars:
+                arr[f"scalar_{name}"] = values[name]
+            fh.write(arr.tobytes())
+            written += arr.shape[0]
+        if written != n_points:
+            raise ValueError(f"PLY parts hold {written} points, the header {n_points}")

@@ -37,6 +37,9 @@ class Scan:
     return_number : ndarray of shape (N,), uint8, or None
         Which echo of its pulse each point is (1 = first), where the file records more
         than one echo per pulse (LAS ``return_number``); None otherwise.
+    stations : LasStations or None
+        Which station each point came from, for a registered LAS/LAZ of several
+        stations (by ``point_source_id`` or gaps in GPS time); None for one station.
     """
 
     points: NDArray[np.float64]
@@ -47,6 +50,22 @@ class Scan:
     scan_count: int = 1
     las_source: LasSource | None = None
     return_number: NDArray[np.uint8] | None = None
+    #: The stations of a registered LAS/LAZ of several (None: one station).
+    stations: LasStations | None = None
+
+
+@dataclass(frozen=True)
+class LasStations:
+    """The stations of a registered LAS/LAZ file (:func:`stations_of`).
+
+    ``by`` is ``"point_source_id"``, ``"gps_time"`` or ``"none"`` (one station);
+    ``ids`` holds the station of every point (None with one station), ``stations`` the
+    ids in ascending order: the point_source_id values, or 0.. in the order of time.
+    """
+
+    by: str
+    stations: tuple[int, ...]
+    ids: NDArray[np.int64] | None
 
 
 @dataclass(frozen=True)

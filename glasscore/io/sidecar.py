@@ -39,3 +39,42 @@ def read_sidecar_scanner(path: str | os.PathLike[str], /) -> NDArray[np.float64]
             f"scanner sidecar {side.name!r} must hold three numbers 'x y z', got {text[:80]!r}"
         )
     return xyz
+
+
+def read_stations_file(path: str | os.PathLike[str], /) -> dict[int, NDArray[np.float64]]:
+    """The station positions of a CSV file ``id,x,y,z`` (one row per station; a header
+    row and ``#`` comments are skipped; commas, semicolons, tabs or spaces separate).
+
+    Raises
+    ------
+    InputFileError
+        If the file is missing, a row is not an integer id and three finite numbers, or
+        an id is given twice.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(f"stations file {str(p)!r} does not exist; check the path")
+    out: dict[int, NDArray[np.float64]] = {}
+    for no, raw in enumerate(p.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = [c for c in re.split(r"[,;\s]+", line) if c]
+        try:
+            sid = int(cells[0])
+            xyz = np.array([float(v) for v in cells[1:4]], dtype=np.float64)
+        except (ValueError, IndexError):
+            if not out and no == 1:  # a header row such as "id,x,y,z"
+                continue
+            raise InputFileError(f"stations file {p.name!r} line {no}: expected 'id,x,y,z', "
+                                 f"got {raw[:80]!r}") from None
+        if len(cells) != 4 or xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+            raise InputFileError(f"stations file {p.name!r} line {no}: expected 'id,x,y,z', "
+                                 f"got {raw[:80]!r}")
+        if sid in out:
+            raise InputFileError(f"stations file {p.name!r} line {no}: station {sid} is "
+                                 "given twice")
+        out[sid] = xyz
+    if not out:
+        raise InputFileError(f"stations file {p.name!r} holds no station rows 'id,x,y,z'")
+    return out
