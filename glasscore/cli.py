@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -19,12 +20,14 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
+from glasscore.building import count_scans
 from glasscore.errors import GlassError, ParameterError
-from glasscore.io import read_scan
+from glasscore.io import Scan, read_scan, read_sidecar_scanner
 from glasscore.outputs import check_out_dir, resolve_scanner, write_outputs
 from glasscore.params import (
     DEFAULT_PRESET,
     Method,
+    Params,
     flat_names,
     get_preset,
     parse_set_options,
@@ -81,7 +84,33 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--scanner", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="scanner position in the scan's coordinates (overrides the E57 "
                         "pose and the <stem>.scanner.txt sidecar)")
-    d.add_argument("--scan-index", type=int, default=0, help="scan of a multi-scan E57 (0-based)")
+    d.add_argument("--scan-index", type=int, action="append", metavar="I",
+                   help="run only this scan of a multi-scan E57 (0-based; repeatable); "
+                        "default: every scan, fused into one set of windows")
+    d.add_argument("--stations", type=Path, metavar="FILE",
+                   help="CSV 'id,x,y,z' of the station positions of a registered LAS/LAZ "
+                        "of several stations (told apart by point_source_id, else by gaps "
+                        "in GPS time)")
+    d.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="worker processes of the local Dask cluster for a file of several "
+                        "scans (default: one per core)")
+    d.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the scans on the Dask cluster at this scheduler address "
+                        "(e.g. tcp://10.0.0.5:8786) instead of a local one; its workers "
+                        "must see the scan file and --out at the same paths")
+    d.add_argument("--worker-memory", metavar="SIZE",
+                   help="memory limit of each local worker, e.g. 6GB (default: the "
+                        "machine's memory shared by the workers)")
+    d.add_argument("--resume", action="store_true",
+                   help="reuse the results of scans already done in --out (same file, "
+                        "scan and settings) and replace its outputs")
+    d.add_argument("--skip-failed", action="store_true",
+                   help="write the outputs without the scans that failed (default: a "
+                        "failed scan stops the run before any output is written)")
+    d.add_argument("--labels", choices=("merged", "per-scan"), default="merged",
+                   help="several scans: one labelled cloud of all scans with "
+                        "point_source_id = scan (merged, default), or one per scan in "
+                        "scans/ (per-scan)")
     d.add_argument("--preset", default=DEFAULT_PRESET,
                    help=f"parameter preset: {', '.join(preset_names())}")
     d.add_argument("--set", dest="overrides", action="append", metavar="NAME=VALUE",
@@ -115,12 +144,38 @@ def _run_detect(args: argparse.Namespace) -> int:
         raise ParameterError(
             f"--clean needs the ghost points that only the openings method finds; preset "
             f"{args.preset!r} uses {params.pipeline.method.value}: use --preset physics")
-    check_out_dir(args.out, overwrite=args.overwrite)
+    if args.workers < 1:
+        raise ParameterError(f"--workers must be at least 1, got {args.workers}")
+    check_out_dir(args.out, overwrite=args.overwrite or args.resume)
     bar = ProgressBar(sys.stderr, enabled=sys.stderr.isatty() and not args.no_progress)
-    bar("load", 0.0)
+    indices = args.scan_index
+    scan = None
     t0 = time.perf_counter()
-    scan = read_scan(args.scan, scan_index=args.scan_index)
+    if args.scan.suffix.lower() == ".e57" and args.scan.is_file():
+        n_scans = len(indices) if indices else count_scans(args.scan)
+        if n_scans > 1:
+            if args.scanner is not None:
+                raise ParameterError(
+                    f"--scanner gives one position, but {n_scans} scans of "
+                    f"{args.scan.name!r} are to be run, each from its pose: pick one with "
+                    "--scan-index I")
+            return _run_project(args, params, bar, t_all)
+    else:
+        if indices and len(indices) > 1:
+            raise ParameterError(f"--scan-index given {len(indices)} times, but "
+                                 f"{args.scan.name!r} is no E57: it holds one scan")
+    bar("load", 0.0)
+    scan = read_scan(args.scan, scan_index=indices[0] if indices else 0)
     t_load = time.perf_counter() - t0
+    if scan.stations is not None:
+        n = len(scan.stations.stations)
+        if args.stations is not None:
+            return _run_project(args, params, bar, t_all, scan=scan)
+        if args.scanner is None and read_sidecar_scanner(scan.source) is None:
+            return _run_project(args, params, bar, t_all, scan=scan)  # asks for --stations
+        log.warning("%s holds %d stations (told apart by %s), but one position is given: "
+                    "running it as one scan; give --stations FILE to run each station "
+                    "from its own position", args.scan.name, n, scan.stations.by)
     scanner = resolve_scanner(scan, explicit=args.scanner)
     try:
         result = detect(scan.points, scanner=scanner, params=params, intensity=scan.intensity,
@@ -129,7 +184,7 @@ def _run_detect(args: argparse.Namespace) -> int:
         bar("write", 0.0)
         t0 = time.perf_counter()
         written = write_outputs(result, scan, args.out, preset=args.preset, params=params,
-                                overwrite=args.overwrite, clean=args.clean)
+                                overwrite=True, clean=args.clean)
         t_write = time.perf_counter() - t0
     finally:
         bar.close()
@@ -138,6 +193,76 @@ def _run_detect(args: argparse.Namespace) -> int:
              timings=timings, out=written["json"].parent, total=time.perf_counter() - t_all,
              preset=args.preset)
     return 0
+
+
+def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_all: float,
+                 *, scan: Scan | None = None) -> int:
+    """Several scans: plan, run them on Dask, fuse, write (:mod:`glasscore.building`)."""
+    from glasscore import building
+
+    cache = (args.out / building.CACHE_DIR).resolve()
+    try:
+        plan = building.plan_scans(args.scan, preset=args.preset, params=params,
+                                   cache_dir=cache, scan_indices=args.scan_index,
+                                   stations_file=args.stations, scan=scan, progress=bar)
+        del scan  # a LAS's stations are in the cache now: each task reads its own
+        results, failures = building.run_scans(
+            plan.jobs, params=params, preset=args.preset, cache_dir=cache,
+            workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+            memory_limit=args.worker_memory, progress=bar)
+        if failures and (not args.skip_failed or not results):
+            listed = "; ".join(f"scan {f.job.index} ({f.job.name!r}): {f.message}"
+                               for f in failures[:3])
+            more = f" and {len(failures) - 3} more" if len(failures) > 3 else ""
+            kept = (f"; the results of the other {len(results)} are kept in --out: fix "
+                    "the input and run again with --resume, or pass --skip-failed to "
+                    "write the outputs without the failed scans") if results else ""
+            raise GlassError(f"{len(failures)} of {len(plan.jobs)} scans failed: "
+                             f"{listed}{more}{kept}")
+        bar("write", 0.0)
+        t0 = time.perf_counter()
+        written, doc, fused = building.write_project(
+            plan.jobs, results, args.out, source=args.scan, display_source=str(args.scan),
+            preset=args.preset, params=params, cache_dir=cache, by=plan.by,
+            overwrite=True, clean=args.clean, per_scan=args.labels == "per-scan",
+            stations=plan.stations, failures=failures)
+        t_write = time.perf_counter() - t0
+    finally:
+        bar.close()
+    _project_summary(sys.stdout, args=args, doc=doc, fused=fused, failures=failures,
+                     out=written["json"].parent, t_write=t_write,
+                     total=time.perf_counter() - t_all)
+    return 0
+
+
+def _project_summary(stream: TextIO, *, args: argparse.Namespace, doc: dict[str, Any],
+                     fused: list[Any], failures: list[Any], out: Path, t_write: float,
+                     total: float) -> None:
+    kinds: dict[str, int] = {}
+    for f in fused:
+        kinds[f.window.kind] = kinds.get(f.window.kind, 0) + 1
+    kind_text = ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) or "none"
+    multi = sum(1 for f in fused if len(f.seen_from) > 1)
+    lines = [f"glasscore detect: {args.scan} (preset {args.preset})",
+             f"  scans       {len(doc['scans'])} ({doc['scans_by']}), "
+             f"{doc['n_points']:,} points"]
+    for s in doc["scans"]:
+        again = ", from --resume" if s.get("resumed") else ""
+        lines.append(f"    scan {s['index']:<3} {s['name'][:28]:<28} {s['n_points']:>11,} points  "
+                     f"{s['windows']:>3} windows  {s['seconds']:.1f} s{again}")
+    for f in failures:
+        lines.append(f"    scan {f.job.index:<3} FAILED: {f.message}")
+    lines.append(f"  windows     {len(fused)} ({kind_text}); {multi} seen from more than "
+                 "one scan")
+    for f in fused:
+        w, c = f.window, f.window.center
+        sure = f" ({w.kind_confidence:.2f})" if w.kind_confidence is not None else ""
+        seen = ",".join(str(i) for i in f.seen_from)
+        lines.append(f"    #{w.id:<3} {w.kind}{sure}  {w.width_m:.2f} x {w.height_m:.2f} m  "
+                     f"centre ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})  seen from {seen}")
+    lines.append(f"  seconds     write {t_write:.2f}; total {total:.2f}")
+    lines.append(f"  written to  {out}")
+    stream.write("\n".join(lines) + "\n")
 
 
 def _summary(stream: TextIO, *, scan_name: str, n_points: int, result: Any,

@@ -1,0 +1,593 @@
+"""A building, not a scan: every scan of a project as a Dask task, fused into one set of
+windows (issue 14).
+
+Data flow:
+
+1. :func:`plan_scans` turns a file into :class:`ScanJob` s: one per scan of an E57 (each
+   with its pose), or one per station of a registered LAS/LAZ (:func:`las_stations`:
+   ``point_source_id``, else gaps in GPS time), whose positions come from a stations
+   file. A LAS station's points are written to the cache first, so its task reads only
+   them.
+2. :func:`run_scans` runs :func:`detect_scan` once per job on Dask ``distributed``: a
+   ``LocalCluster`` of ``workers`` single-threaded processes by default, or the
+   scheduler at ``scheduler``. A task reads its scan itself (nothing large travels
+   through the scheduler), detects, and stores its result in the cache folder
+   ``DIR/.glasscore-cache/<key>/`` (``result.json``, ``labels.npz``, ``images/``), the
+   key being a digest of the file's content, the scan and the settings. With
+   ``resume`` a job whose result is there is not run again. A failed job is reported by
+   its scan's name; the others' results stay in the cache.
+3. :func:`write_project` fuses the windows of all scans
+   (:func:`glasscore.fusion.fuse_windows`), numbers them once for the project, and
+   writes the output contract (docs/output-contract.md, "A whole building") scan by
+   scan, so only one scan's points are held at a time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from glasscore.errors import GlassError, InputFileError, OutputError, ScannerPositionError
+from glasscore.fusion import FusedWindow, fuse_windows
+from glasscore.io import (
+    LasStations,
+    Scan,
+    e57_scans,
+    read_scan,
+    read_stations_file,
+    write_labelled_las,
+    write_las_parts,
+    write_ply_parts,
+)
+from glasscore.io.scan import first_line
+from glasscore.outputs import move_into, staging, windows_obj, write_images
+from glasscore.params import Params, to_dict
+from glasscore.pipeline import detect
+from glasscore.result import Window
+
+log = logging.getLogger(__name__)
+
+#: The folder inside ``--out`` that holds each scan's result, for ``--resume``.
+CACHE_DIR = ".glasscore-cache"
+#: Label dimensions of the output clouds and their types (the output contract).
+LABELS = {"glass_window_id": np.dtype(np.int32), "glass_score": np.dtype(np.float32),
+          "glass_candidate_id": np.dtype(np.int32)}
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass(frozen=True)
+class ScanJob:
+    """One scan of a project: an E57 scan (``kind="e57"``, ``index`` its index in the
+    file) or a station of a LAS/LAZ (``kind="station"``, ``index`` its station id).
+
+    ``scanner`` is the position the detector uses (the E57 pose's translation or the
+    stations file's row); ``pose`` what the file says of the scan's pose, for
+    ``windows.json``; ``key`` the cache key.
+    """
+
+    index: int
+    name: str
+    source: Path
+    kind: str
+    scanner: tuple[float, float, float]
+    n_points: int
+    key: str
+    pose: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`plan_scans` found: the jobs, and how the scans were told apart
+    (``"e57"``, ``"point_source_id"`` or ``"gps_time"``)."""
+
+    jobs: list[ScanJob]
+    by: str
+    stations: LasStations | None = None
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A job that raised: the job and the first line of its error."""
+
+    job: ScanJob
+    message: str
+
+
+def file_digest(path: Path, /) -> str:
+    """SHA-256 of a file's content (read in 8 MiB blocks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(8 << 20):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _key(digest: str, kind: str, index: int, scanner: Sequence[float], preset: str,
+         params: Params) -> str:
+    from glasscore import __version__
+
+    text = json.dumps({"file": digest, "kind": kind, "index": index,
+                       "scanner": [round(float(v), 9) for v in scanner], "preset": preset,
+                       "params": to_dict(params), "version": __version__}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def count_scans(path: Path, /) -> int:
+    """How many scans an E57 holds (1 for every other format)."""
+    if path.suffix.lower() == ".e57":
+        return len(e57_scans(path))
+    return 1
+
+
+def plan_scans(path: Path, /, *, preset: str, params: Params, cache_dir: Path,
+               scan_indices: Sequence[int] | None = None,
+               stations_file: Path | None = None, scan: Scan | None = None,
+               progress: Progress | None = None) -> Plan:
+    """The jobs of a multi-scan file; see the module docstring. ``scan`` is the LAS/LAZ
+    already read, whose :attr:`Scan.stations` says which station each point is of.
+
+    Raises
+    ------
+    InputFileError, ScannerPositionError
+        An index out of range, a scan without a pose, a station without a position.
+    """
+    if path.suffix.lower() == ".e57":
+        return _plan_e57(path, preset=preset, params=params, scan_indices=scan_indices)
+    if scan is None or scan.stations is None or scan.stations.ids is None:
+        raise InputFileError(f"{path.name!r} holds one station")
+    return _plan_las(path, scan, preset=preset, params=params, cache_dir=cache_dir,
+                     stations_file=stations_file, progress=progress)
+
+
+def _plan_e57(path: Path, *, preset: str, params: Params,
+              scan_indices: Sequence[int] | None) -> Plan:
+    infos = e57_scans(path)
+    chosen = list(range(len(infos))) if not scan_indices else list(scan_indices)
+    for i in chosen:
+        if not 0 <= i < len(infos):
+            raise InputFileError(f"--scan-index {i} is out of range: {path.name!r} holds "
+                                 f"{len(infos)} scan(s), valid indices 0..{len(infos) - 1}")
+    if len(set(chosen)) != len(chosen):
+        raise InputFileError("--scan-index names a scan twice")
+    no_pose = [infos[i] for i in chosen if infos[i].translation is None]
+    if no_pose:
+        names = ", ".join(f"{s.index} ({s.name!r})" for s in no_pose[:5])
+        raise ScannerPositionError(
+            f"scan(s) {names} of {path.name!r} have no pose, so their scanner position is "
+            "unknown: pick the posed scans with --scan-index, or run a scan alone with "
+            "--scan-index I --scanner X Y Z")
+    digest = file_digest(path)
+    jobs = []
+    for i in chosen:
+        info = infos[i]
+        t = info.translation
+        assert t is not None
+        jobs.append(ScanJob(index=i, name=info.name, source=path.resolve(), kind="e57",
+                            scanner=t, n_points=info.n_points,
+                            key=_key(digest, "e57", i, t, preset, params),
+                            pose={"translation": list(t), "rotation": list(info.rotation)}))
+    return Plan(jobs, "e57")
+
+
+def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
+              cache_dir: Path, stations_file: Path | None,
+              progress: Progress | None) -> Plan:
+    stations = scan.stations
+    assert stations is not None and stations.ids is not None
+    how = ("point_source_id" if stations.by == "point_source_id"
+           else "gaps in GPS time (numbered 0.. in the order of time)")
+    listed = ", ".join(str(s) for s in stations.stations[:8])
+    if len(stations.stations) > 8:
+        listed += ", ..."
+    if stations_file is None:
+        raise ScannerPositionError(
+            f"{path.name!r} holds {len(stations.stations)} stations, told apart by {how}: "
+            f"{listed}; give each one's position with --stations FILE (CSV rows id,x,y,z)")
+    positions = read_stations_file(stations_file)
+    missing = [s for s in stations.stations if s not in positions]
+    if missing:
+        raise ScannerPositionError(
+            f"{stations_file.name!r} gives no position for station(s) "
+            f"{', '.join(str(s) for s in missing[:8])} of {path.name!r} (told apart by {how})")
+    digest = file_digest(path)
+    order = np.argsort(stations.ids, kind="stable")
+    counts = np.bincount(np.searchsorted(np.asarray(stations.stations), stations.ids),
+                         minlength=len(stations.stations))
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    jobs = []
+    for k, sid in enumerate(stations.stations):
+        pos = tuple(float(v) for v in positions[sid])
+        key = _key(digest, "station", sid, pos, preset, params)
+        rows = order[bounds[k]:bounds[k + 1]]
+        _write_station(cache_dir / "stations" / key, scan, rows)
+        jobs.append(ScanJob(index=sid, name=f"station {sid}", source=path.resolve(),
+                            kind="station", scanner=(pos[0], pos[1], pos[2]),
+                            n_points=int(rows.size), key=key,
+                            pose={"translation": list(pos)}))
+        if progress is not None:
+            progress("split", (k + 1) / len(stations.stations))
+    return Plan(jobs, stations.by, stations)
+
+
+def _write_station(folder: Path, scan: Scan, rows: NDArray[np.intp]) -> None:
+    # (kept from an earlier run of the same file and settings: the key says so)
+    """A station's points (and their rows in the file) as ``.npy`` files its task maps."""
+    if (folder / "rows.npy").is_file():
+        return
+    tmp = folder.with_name(f".{folder.name}.partial-{uuid.uuid4().hex[:8]}")
+    tmp.mkdir(parents=True)
+    np.save(tmp / "xyz.npy", scan.points[rows])
+    if scan.intensity is not None:
+        np.save(tmp / "intensity.npy", scan.intensity[rows])
+    if scan.return_number is not None:
+        np.save(tmp / "return_number.npy", scan.return_number[rows])
+    np.save(tmp / "rows.npy", rows.astype(np.int64))  # last: marks the folder complete
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(tmp, folder)
+
+
+def load_job_scan(job: ScanJob, cache_dir: Path, /) -> Scan:
+    """The points of one job: its E57 scan read from the file, or its station's points
+    from the cache."""
+    if job.kind == "e57":
+        return read_scan(job.source, scan_index=job.index)
+    folder = cache_dir / "stations" / job.key
+    if not (folder / "rows.npy").is_file():
+        raise InputFileError(f"the points of {job.name} of {job.source.name!r} are missing "
+                             f"from {str(folder)!r}; run again without --resume")
+
+    def opt(name: str) -> Any:
+        f = folder / name
+        return np.load(f) if f.is_file() else None
+
+    return Scan(points=np.load(folder / "xyz.npy"), intensity=opt("intensity.npy"),
+                scanner=np.asarray(job.scanner), source=job.source,
+                return_number=opt("return_number.npy"))
+
+
+def detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> dict[str, Any]:
+    """One job, as a Dask task: read the scan, detect, store the result in the cache.
+
+    Returns the scan's ``windows.json`` document with a ``scan`` entry (what
+    ``windows.json``'s ``scans[]`` lists); the labels and images are in the cache.
+    """
+    t0 = time.perf_counter()
+    cache = Path(cache_dir)
+    scan = load_job_scan(job, cache)
+    t_read = time.perf_counter() - t0
+    result = detect(scan.points, scanner=np.asarray(job.scanner), params=params,
+                    intensity=scan.intensity, return_number=scan.return_number)
+    doc = result.to_json(source=str(job.source), preset=preset, params=to_dict(params))
+    finite = scan.points[np.all(np.isfinite(scan.points), axis=1)]
+    lo = finite.min(axis=0) if finite.size else np.zeros(3)
+    hi = finite.max(axis=0) if finite.size else np.zeros(3)
+    folder = cache / job.key
+    tmp = cache / f".{job.key}.partial-{uuid.uuid4().hex[:8]}"
+    (tmp / "images").mkdir(parents=True)
+    try:
+        np.savez(tmp / "labels.npz", window_id=result.window_id,
+                 candidate_id=result.candidate_id, score=result.score,
+                 ghost=(result.ghost if result.ghost is not None
+                        else np.zeros(0, dtype=bool)))
+        write_images(result, tmp / "images")
+        doc["scan"] = {"index": job.index, "name": job.name, "pose": job.pose,
+                       "scanner": [float(v) for v in job.scanner],
+                       "n_points": int(result.n_points), "windows": len(result.windows),
+                       "seconds": round(time.perf_counter() - t0, 3),
+                       "read_seconds": round(t_read, 3),
+                       "bounds": [[float(v) for v in lo], [float(v) for v in hi]],
+                       "has_intensity": scan.intensity is not None}
+        (tmp / "result.json").write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(tmp, folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return doc
+
+
+def cached_result(cache_dir: Path, job: ScanJob, /) -> dict[str, Any] | None:
+    """A job's stored result, or None when it is not complete in the cache."""
+    folder = cache_dir / job.key
+    try:
+        doc: dict[str, Any] = json.loads((folder / "result.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (folder / "labels.npz").is_file():
+        return None
+    return doc
+
+
+@contextmanager
+def dask_client(*, workers: int, scheduler: str | None,
+                memory_limit: str | None = None) -> Iterator[Any]:
+    """A ``distributed.Client``: to the scheduler at ``scheduler``, or to a new
+    ``LocalCluster`` of ``workers`` single-threaded worker processes, each bounded to
+    ``memory_limit`` (Dask's ``"auto"``, the machine's memory shared by the workers,
+    when None). Dask's own log lines are kept to errors."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # a broken install: distributed is a dependency
+        raise GlassError("a project of several scans needs dask.distributed: "
+                         "pip install 'distributed>=2024.1'") from exc
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise GlassError(f"cannot reach the Dask scheduler at {scheduler!r}: "
+                             f"{first_line(exc)}") from exc
+        with client:
+            yield client
+        return
+    quiet = not logging.getLogger("glasscore").isEnabledFor(logging.INFO)
+    if quiet:  # Dask logs every start and stop at INFO; the progress bar says enough
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, scheduler_kwargs={"dashboard": False},
+                      silence_logs=logging.ERROR if quiet else logging.INFO,
+                      memory_limit=memory_limit or "auto") as cluster, Client(cluster) as client:
+        yield client
+
+
+def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_dir: Path,
+              workers: int = 2, scheduler: str | None = None, resume: bool = False,
+              memory_limit: str | None = None,
+              progress: Progress | None = None) -> tuple[dict[int, dict[str, Any]],
+                                                          list[Failure]]:
+    """Run :func:`detect_scan` for every job (see the module docstring).
+
+    Returns
+    -------
+    results : dict of scan index to its document (with ``scan``)
+    failures : list of Failure
+    """
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[int, dict[str, Any]] = {}
+    todo = []
+    for job in jobs:
+        doc = cached_result(cache_dir, job) if resume else None
+        if doc is not None:
+            doc["scan"]["resumed"] = True
+            results[job.index] = doc
+        else:
+            todo.append(job)
+    if resume and results:
+        log.info("--resume: %d of %d scans are in the cache", len(results), len(jobs))
+    failures: list[Failure] = []
+    total = len(jobs)
+
+    def report() -> None:
+        if progress is not None:
+            done = len(results) + len(failures)
+            progress(f"scans {done}/{total}", done / max(total, 1))
+
+    report()
+    if not todo:
+        return results, failures
+    from distributed import as_completed
+
+    with dask_client(workers=max(1, min(workers, len(todo))), scheduler=scheduler,
+                     memory_limit=memory_limit) as client:
+        futures = {client.submit(detect_scan, job, params, preset, str(cache_dir),
+                                 key=f"glasscore-scan-{job.key}", pure=False): job
+                   for job in todo}
+        for fut in as_completed(futures):
+            job = futures[fut]
+            if fut.status == "finished":
+                results[job.index] = fut.result()
+            else:
+                exc = fut.exception()
+                text = first_line(exc) if exc is not None else "cancelled"
+                if type(exc).__name__ == "KilledWorker":
+                    text = ("its worker died (out of memory? raise --worker-memory or use "
+                            "fewer --workers)")
+                failures.append(Failure(job, text))
+                log.error("scan %d (%s) failed: %s", job.index, job.name, text)
+            report()
+    return results, failures
+
+
+def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], out: Path,
+                  /, *, source: Path, display_source: str, preset: str, params: Params,
+                  cache_dir: Path, by: str, overwrite: bool, clean: bool = False,
+                  per_scan: bool = False, stations: LasStations | None = None,
+                  failures: Sequence[Failure] = ()
+                  ) -> tuple[dict[str, Path], dict[str, Any], list[FusedWindow]]:
+    """Fuse the scans' windows and write the output contract for the project; the
+    ``failures`` (``--skip-failed``) are listed in ``scans_failed``.
+
+    Returns the paths written by role, the ``windows.json`` document and the fused
+    windows.
+    """
+    jobs = [j for j in jobs if j.index in results]
+    per = [(j.index, [Window.from_json(w) for w in results[j.index]["windows"]]) for j in jobs]
+    fused = fuse_windows(per)
+    # Each scan's window ids -> the project's; its candidate ids -> unique ones.
+    wid_lut: dict[int, NDArray[np.int32]] = {}
+    for j in jobs:
+        n = 1 + max((int(w["id"]) for w in results[j.index]["windows"]), default=0)
+        wid_lut[j.index] = np.zeros(n, dtype=np.int32)
+    for fw in fused:
+        for scan, wid in fw.views:
+            wid_lut[scan][wid] = fw.window.id
+    score_lut = np.zeros(len(fused) + 1, dtype=np.float32)
+    for fw in fused:
+        score_lut[fw.window.id] = fw.window.score
+    offset: dict[int, int] = {}
+    candidates: list[dict[str, Any]] = []
+    for j in jobs:
+        offset[j.index] = len(candidates)
+        for c in results[j.index]["candidates"]:
+            candidates.append({**c, "id": int(c["id"]) + offset[j.index], "scan": j.index})
+    windows = []
+    for fw in fused:
+        scan0, wid0 = fw.views[0]
+        view = next(w for w in results[scan0]["windows"] if int(w["id"]) == wid0)
+        doc_w = fw.window.to_json()
+        doc_w["candidate_id"] = int(view["candidate_id"]) + offset[scan0]
+        doc_w["seen_from"] = list(fw.seen_from)
+        windows.append(doc_w)
+    first = results[jobs[0].index]
+    timings: dict[str, float] = {}
+    for j in jobs:
+        for k, v in results[j.index]["timings_s"].items():
+            timings[k] = round(timings.get(k, 0.0) + float(v), 4)
+    doc: dict[str, Any] = {
+        "format": first["format"], "source": display_source, "scanner": first["scanner"],
+        "preset": preset, "params": to_dict(params), "timings_s": timings,
+        "n_points": int(sum(results[j.index]["n_points"] for j in jobs)),
+        "image": first["image"], "candidates": candidates, "windows": windows,
+    }
+    ghosts = [results[j.index].get("ghost_points") for j in jobs]
+    if any(g is not None for g in ghosts):
+        doc["ghost_points"] = int(sum(g or 0 for g in ghosts))
+    not_run = sorted({t for j in jobs for t in results[j.index].get("tests_not_run", [])})
+    if not_run:
+        doc["tests_not_run"] = not_run
+    doc["scans_by"] = by
+    doc["scans"] = [_scan_entry(results[j.index]["scan"], per_scan=per_scan,
+                                stem=source.stem) for j in jobs]
+    if failures:
+        doc["scans_failed"] = [{"index": f.job.index, "name": f.job.name, "error": f.message}
+                               for f in failures]
+
+    def labels_of(j: ScanJob) -> dict[str, NDArray[Any]]:
+        with np.load(cache_dir / j.key / "labels.npz") as z:
+            local, cand, ghost = z["window_id"], z["candidate_id"], z["ghost"]
+        wid = wid_lut[j.index][local]
+        return {"glass_window_id": wid, "glass_score": score_lut[wid],
+                "glass_candidate_id": np.where(cand > 0, cand + offset[j.index],
+                                               0).astype(np.int32),
+                "ghost": ghost}
+
+    def parts(keep_ghosts: bool = True) -> Iterator[tuple[Any, Any, dict[str, Any], int]]:
+        for j in jobs:
+            scan = load_job_scan(j, cache_dir)
+            lab = labels_of(j)
+            if lab["glass_window_id"].shape[0] != scan.points.shape[0]:
+                raise OutputError(f"{j.name} of {source.name!r} changed since it was "
+                                  "detected: run again without --resume")
+            pts, inten = scan.points, scan.intensity
+            if not keep_ghosts and lab["ghost"].size:
+                keep = ~lab["ghost"]
+                pts = pts[keep]
+                inten = None if inten is None else inten[keep]
+                lab = {k: v[keep] for k, v in lab.items() if k != "ghost"}
+            yield pts, inten, lab, j.index
+
+    lo = np.min([results[j.index]["scan"]["bounds"][0] for j in jobs], axis=0)
+    hi = np.max([results[j.index]["scan"]["bounds"][1] for j in jobs], axis=0)
+    bounds = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
+    stem = source.stem
+    names: dict[str, str] = {"json": "windows.json", "obj": "windows.obj", "images": "images"}
+    if per_scan:
+        names["scans"] = "scans"
+    else:
+        names["las"] = f"{stem}_glass.las"
+        names["ply"] = f"{stem}_glass.ply"
+    if clean:
+        if "ghost_points" not in doc:
+            raise OutputError(f"--clean needs ghost points, which only the physics preset "
+                              f"finds; preset {preset!r} does not")
+        names["clean"] = f"{stem}_clean.las"
+    with staging(out) as stage:
+        (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        fused_windows = [fw.window for fw in fused]
+        (stage / names["obj"]).write_text(windows_obj(fused_windows), encoding="utf-8")
+        img = stage / "images"
+        img.mkdir()
+        for f in (cache_dir / jobs[0].key / "images").iterdir():
+            shutil.copy2(f, img / f.name)
+        if len(jobs) > 1:
+            for j in jobs:
+                shutil.copytree(cache_dir / j.key / "images", img / f"scan_{j.index}")
+        if per_scan:
+            (stage / "scans").mkdir()
+            for pts, inten, lab, idx in parts():
+                base = stage / "scans" / f"{stem}_scan{idx}_glass"
+                write_las_parts(base.with_suffix(".las"),
+                                [(pts, inten, lab, idx)], bounds=bounds, extra=LABELS)
+                write_ply_parts(base.with_suffix(".ply"), [(pts, lab)],
+                                n_points=pts.shape[0], scalars=LABELS)
+        elif stations is not None:
+            _write_las_stations(stage / names["las"], source, jobs, stations, cache_dir,
+                                labels_of)
+            write_ply_parts(stage / names["ply"], ((p, lab) for p, _, lab, _ in parts()),
+                            n_points=doc["n_points"], scalars=LABELS)
+        else:
+            write_las_parts(stage / names["las"], parts(), bounds=bounds, extra=LABELS)
+            write_ply_parts(stage / names["ply"], ((p, lab) for p, _, lab, _ in parts()),
+                            n_points=doc["n_points"], scalars=LABELS)
+        if clean:
+            write_las_parts(stage / names["clean"], parts(keep_ghosts=False), bounds=bounds,
+                            extra=LABELS)
+        move_into(stage, out, names.values())
+        for stale in (f"{stem}_clean.las",) if not clean else ():
+            if (out / stale).is_file():
+                (out / stale).unlink()
+    return {role: out / name for role, name in names.items()}, doc, fused
+
+
+def ghost_flags(plan: Plan, cache_dir: Path, n_points: int, /) -> NDArray[np.bool_] | None:
+    """The ghost flag of every point of the project, in the order of the merged cloud
+    (scan after scan; a LAS's own order), or None for a method that finds no ghosts."""
+    out = np.zeros(n_points, dtype=bool)
+    start = 0
+    for j in plan.jobs:
+        with np.load(cache_dir / j.key / "labels.npz") as z:
+            ghost, n = z["ghost"], z["window_id"].shape[0]
+        if ghost.size == 0:
+            return None
+        if j.kind == "station":
+            out[np.load(cache_dir / "stations" / j.key / "rows.npy")] = ghost
+        else:
+            out[start:start + n] = ghost
+        start += n
+    return out
+
+
+def _scan_entry(scan: dict[str, Any], *, per_scan: bool, stem: str) -> dict[str, Any]:
+    keys = ("index", "name", "pose", "scanner", "n_points", "windows", "seconds")
+    entry: dict[str, Any] = {k: scan[k] for k in keys if k in scan}
+    if scan.get("resumed"):
+        entry["resumed"] = True
+    if per_scan:
+        entry["labels"] = f"scans/{stem}_scan{scan['index']}_glass.las"
+    return entry
+
+
+def _write_las_stations(path: Path, source: Path, jobs: Sequence[ScanJob],
+                        stations: LasStations, cache_dir: Path,
+                        labels_of: Callable[[ScanJob], dict[str, NDArray[Any]]]) -> None:
+    """The labelled copy of a multi-station LAS: the input's records in its order (every
+    field kept, :func:`write_labelled_las`), each point with its station's labels."""
+    from glasscore.io import LasSource
+
+    assert stations.ids is not None
+    n = stations.ids.shape[0]
+    full = {name: np.zeros(n, dtype=dt) for name, dt in LABELS.items()}
+    for j in jobs:
+        rows = np.load(cache_dir / "stations" / j.key / "rows.npy")
+        lab = labels_of(j)
+        for name in LABELS:
+            full[name][rows] = lab[name]
+    # write_labelled_las copies the file's records and needs only their count from the
+    # scan: a zero-copy (n, 3) view stands for the points.
+    scan = Scan(points=np.broadcast_to(np.zeros(3), (n, 3)), intensity=None, scanner=None,
+                source=source, las_source=LasSource.of(source, n))
+    write_labelled_las(path, scan, full)
