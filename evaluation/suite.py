@@ -175,8 +175,15 @@ def _simulator() -> Callable[..., Any]:
     def simulate(spec: SceneSpec, out_dir: Path, progress: ProgressFn) -> None:
         scene = sim.build_scene(spec.layout, seed=spec.seed, origin=spec.origin,
                                 rotation_deg=spec.rotation_deg or 0.0, name=spec.name)
+        options = dict(spec.options)
+        if "stations" in options:  # a survey of several stations (simulate.building)
+            sim.write_building_folder(scene, out_dir, step_deg=spec.step_deg, seed=spec.seed,
+                                      overwrite=True, progress=progress,
+                                      detect_input=str(options.pop("input", "e57")),
+                                      **options)
+            return
         sim.write_scene_folder(scene, out_dir, step_deg=spec.step_deg, seed=spec.seed,
-                               overwrite=True, progress=progress, **spec.options)
+                               overwrite=True, progress=progress, **options)
 
     return simulate
 
@@ -248,6 +255,14 @@ def _options_match(sim: Mapping[str, Any], options: Mapping[str, Any]) -> bool:
     """Whether a cached scene was simulated with a spec's options. Only the names of
     the physics preset and the scan pattern are compared (``scene.json`` records them);
     a spec with any other option is simulated again every time."""
+    options = dict(options)
+    stations = options.pop("stations", None)
+    detect_input = options.pop("input", None)
+    if stations is not None or "stations" in sim:
+        listed = sim.get("stations") or []
+        if stations is None or len(listed) != stations or sim.get("detect_input") != (
+                detect_input or "e57"):
+            return False
     if not options:
         return True
     if set(options) - {"physics", "pattern"} or not all(isinstance(v, str)
@@ -298,7 +313,10 @@ def scene_scan_path(scene_dir: str | Path, /) -> Path:
     scans = sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES
                    and not p.name.endswith(".scanner.txt"))
     if name:
-        named = [p for p in scans if p.stem == name]
+        # a survey's folder holds the registered LAS and the E57 of posed scans: the
+        # first suffix of SCAN_SUFFIXES (LAS) is the cloud the truth refers to
+        named = sorted((p for p in scans if p.stem == name),
+                       key=lambda p: SCAN_SUFFIXES.index(p.suffix.lower()))
         if named:
             return named[0]
     if len(scans) == 1:
@@ -321,6 +339,24 @@ class LoadedScene:
     scanner: NDArray[np.float64]
     truth: SceneTruth
     point_kind: NDArray[np.uint8] | None = None
+    #: A survey of several stations: the file detection runs on as a project (its E57,
+    #: or its LAS with ``stations``), see :mod:`glasscore.building`; None for one scan.
+    project: Path | None = None
+    stations: Path | None = None
+
+
+def _project_of(d: Path, scan_path: Path) -> tuple[Path | None, Path | None]:
+    """A survey folder's detection input (``simulation.detect_input``), or Nones."""
+    try:
+        sim = json.loads((d / "scene.json").read_text(encoding="utf-8")).get("simulation")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
+        return None, None
+    if not isinstance(sim, dict) or not sim.get("stations"):
+        return None, None
+    stem = scan_path.stem
+    if sim.get("detect_input", "e57") == "e57":
+        return d / f"{stem}.e57", None
+    return scan_path, d / f"{stem}.stations.csv"
 
 
 def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> LoadedScene:
@@ -335,8 +371,10 @@ def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> Loade
     tree = cKDTree(scan.points)
     truth = load_truth(d / "truth", scan.points, scanner=scanner, tolerance_m=tolerance_m,
                        scene=d.name, tree=tree)
+    project, stations = _project_of(d, scan_path)
     return LoadedScene(name=d.name, folder=d, scan=scan, scanner=scanner, truth=truth,
-                       point_kind=_point_kind(d, len(scan.points)))
+                       point_kind=_point_kind(d, len(scan.points)), project=project,
+                       stations=stations)
 
 
 def _point_kind(d: Path, n_points: int) -> NDArray[np.uint8] | None:
@@ -376,6 +414,9 @@ def _detect(scene: LoadedScene, out_dir: str | Path, /, *, preset: str,
     params = get_preset(preset)
     if overrides:
         params = with_overrides(params, dict(overrides))
+    if scene.project is not None:
+        return _detect_project(scene, Path(out_dir), preset=preset, params=params,
+                               progress=progress)
     result = glasscore.detect(scene.scan.points, scanner=scene.scanner, params=params,
                               intensity=scene.scan.intensity, progress=progress,
                               return_number=scene.scan.return_number)
@@ -384,6 +425,29 @@ def _detect(scene: LoadedScene, out_dir: str | Path, /, *, preset: str,
                             overwrite=True)
     ghost = None if result.ghost is None else np.asarray(result.ghost, dtype=bool).copy()
     return out, ghost
+
+
+def _detect_project(scene: LoadedScene, out: Path, *, preset: str, params: Any,
+                    progress: Callable[[str, float], None] | None,
+                    ) -> tuple[Path, NDArray[np.bool_] | None]:
+    """A survey scene: every station run and fused as ``glasscore detect`` does."""
+    from glasscore import building
+
+    assert scene.project is not None
+    cache = (out / building.CACHE_DIR).resolve()
+    las = scene.project.suffix.lower() != ".e57"
+    plan = building.plan_scans(scene.project, preset=preset, params=params, cache_dir=cache,
+                               stations_file=scene.stations, scan=scene.scan if las else None)
+    results, failures = building.run_scans(plan.jobs, params=params, preset=preset,
+                                           cache_dir=cache, workers=2, progress=progress)
+    if failures:
+        raise SuiteError(f"scene {scene.name}: " + "; ".join(
+            f"{f.job.name} failed: {f.message}" for f in failures))
+    building.write_project(plan.jobs, results, out, source=scene.project,
+                           display_source=str(scene.project), preset=preset, params=params,
+                           cache_dir=cache, by=plan.by, overwrite=True,
+                           stations=plan.stations)
+    return out, building.ghost_flags(plan, cache, len(scene.scan.points))
 
 
 def _score_run(scene: LoadedScene, det_dir: Path, tolerance_m: float

@@ -4,8 +4,10 @@ Build a scene (:func:`build_scene` for the seeded ``office``, ``hall``, ``corrid
 ``mirror_room`` and ``glass_corridor`` layouts, or :meth:`Scene.from_json` for your own),
 then simulate it (:func:`simulate_scan` in memory, :func:`stream_scan_to_las` for large
 scans) or write a complete scene folder with hand-cut-like truth
-(:func:`write_scene_folder`). A scan has a pattern (a TLS :class:`RayGrid` or a
-spinning-lidar :class:`RingGrid`, ``pattern="ring64"``) and a physics model
+(:func:`write_scene_folder`), or a survey of several stations
+(:func:`write_building_folder`: an E57 of posed scans and the registered LAS). A scan
+has a pattern (a TLS :class:`RayGrid` or a spinning-lidar :class:`RingGrid`,
+``pattern="ring64"``) and a physics model
 (:class:`PhysicsParams`: ``"legacy"``, the default of the library and of the committed
 suite, or the optical model ``"real-glass-64"`` calibrated to a measured glass wall,
 the default of ``glasscore-eval simulate``)::
@@ -19,6 +21,7 @@ table and its simulated counterpart in :mod:`.calibration`, the scene JSON schem
 :mod:`.model`, the ray casting and scan patterns in :mod:`.raycast`.
 """
 
+from .building import write_building_folder
 from .folder import SceneFolder, load_point_truth, simulate_scene, write_scene_folder
 from .model import Box, Opening, Pane, Rect, Scene, load_scene_json, save_scene_json
 from .physics import DEFAULT_REFLECTIVITY, PHYSICS_PRESETS, PhysicsParams, physics_preset
@@ -58,5 +61,6 @@ __all__ = [
     "simulate_scan",
     "simulate_scene",
     "stream_scan_to_las",
+    "write_building_folder",
     "write_scene_folder",
 ]

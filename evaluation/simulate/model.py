@@ -322,6 +322,9 @@ class Scene:
     origin: Vec3 = (0.0, 0.0, 0.0)
     rotation_deg: float = 0.0
     materials: tuple[tuple[str, float], ...] = field(default=())
+    #: Further stations a survey of the layout sets up (local frame), after ``scanner``:
+    #: the simulator's multi-station scenes (``write_building_folder``) scan from them.
+    stations: tuple[Vec3, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not _NAME_RE.match(self.name):
@@ -329,6 +332,8 @@ class Scene:
                                  f"got {self.name!r}")
         object.__setattr__(self, "scanner", _vec3(self.scanner, "scene.scanner"))
         object.__setattr__(self, "origin", _vec3(self.origin, "scene.origin"))
+        object.__setattr__(self, "stations", tuple(_vec3(v, "scene.stations[]")
+                                                   for v in self.stations))
         rot = float(self.rotation_deg)
         if not math.isfinite(rot):
             raise ParameterError(f"scene.rotation_deg must be finite, got {self.rotation_deg!r}")
@@ -369,6 +374,10 @@ class Scene:
         """Local directions (N, 3) -> world directions (rotation only)."""
         return np.asarray(vectors, dtype=np.float64) @ self.rotation.T
 
+    def all_stations(self) -> list[Vec3]:
+        """``scanner`` and then ``stations``: every station of the layout (local frame)."""
+        return [self.scanner, *self.stations]
+
     @property
     def scanner_world(self) -> NDArray[np.float64]:
         """Scanner position in world coordinates, shape (3,)."""
@@ -398,6 +407,7 @@ class Scene:
             "boxes": [b.to_json() for b in self.boxes],
             "panes": [p.to_json() for p in self.panes],
             "openings": [o.to_json() for o in self.openings],
+            **({"stations": [list(v) for v in self.stations]} if self.stations else {}),
         }
 
     @classmethod
@@ -409,7 +419,8 @@ class Scene:
         if fmt != SCENE_FORMAT:
             raise ParameterError(f"scene JSON 'format' must be {SCENE_FORMAT!r}, got {fmt!r}")
         known = {"format", "name", "layout", "seed", "scanner", "origin", "rotation_deg",
-                 "materials", "surfaces", "boxes", "panes", "openings", "simulation"}
+                 "materials", "surfaces", "boxes", "panes", "openings", "simulation",
+                 "stations"}
         unknown = sorted(set(doc) - known)
         if unknown:
             raise ParameterError(f"scene JSON: unknown key(s) {', '.join(unknown)}; "
@@ -462,6 +473,7 @@ class Scene:
             origin=doc.get("origin", (0.0, 0.0, 0.0)),
             rotation_deg=doc.get("rotation_deg", 0.0),
             materials=tuple((str(k), v) for k, v in mats.items()),
+            stations=tuple(tuple(v) for v in doc.get("stations", ()) or ()),
         )
 
 

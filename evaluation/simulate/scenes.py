@@ -357,7 +357,11 @@ def office(seed: int) -> Scene:
     for _ in range(int(rng.integers(1, 3))):
         b.box(b.u(1.0, W - 1.0), b.u(1.0, D - 1.0), H - 0.35, 1.2, 0.3, 0.05, "metal", "lamp")
     scanner = (b.u(0.38, 0.62) * W, b.u(0.35, 0.55) * D, 1.5 + b.u(-0.05, 0.05))
-    return b.scene("office", "office", seed, scanner)
+    # a second station for a survey: in the half of the room the first is not in, clear
+    # of the desks (north), cabinets (west) and shelf (east)
+    x2 = (0.75 if scanner[0] < W / 2 else 0.25) * W
+    scene = b.scene("office", "office", seed, scanner)
+    return replace(scene, stations=((x2, 0.3 * D, scanner[2]),))
 
 
 def hall(seed: int) -> Scene:
@@ -1016,7 +1020,10 @@ def apartment(seed: int) -> Scene:
     b.box(xr0 + 0.3 + 0.9, 0.3, 0.0, 1.8, 0.6, 2.1, "wood", "wardrobe")
     b.desk(xr0 + 0.35, ybw + wbw / 2, 90.0, w=1.2, d=0.6)
     scene = b.scene("apartment", "apartment", seed, scanner)
-    return replace(scene, materials=tuple(_STREET_MATERIALS.items()))
+    # a survey's further stations: the kitchen (east of its table, clear of the counter
+    # and the fridge) and the bedroom (between the wardrobe and the bed)
+    stations = ((xk0 + 0.78 * Wk, 0.5 * D, scanner[2]), (xr0 + 0.55 * Wb, 0.35 * D, scanner[2]))
+    return replace(scene, materials=tuple(_STREET_MATERIALS.items()), stations=stations)
 
 
 #: The built-in layouts by name.

@@ -1,0 +1,232 @@
+"""Simulated surveys of several stations: one scene scanned from each of its stations,
+written as a project with the truth in world coordinates (issue 14).
+
+Layout::
+
+    DIR/<name>.e57            one posed scan per station: its points in the scanner's
+                              own frame (turned by a yaw of its own), the pose (rotation
+                              and translation) mapping them to the world
+    DIR/<name>.las            the registered cloud of all stations, world coordinates,
+                              point_source_id = station, GPS time running per station
+                              with a pause between stations
+    DIR/<name>.stations.csv   id,x,y,z of each station (world)
+    DIR/<name>.scanner.txt    station 0 (what a one-scan reader of the folder uses)
+    DIR/scene.json            the scene, and a "simulation" block with "stations"
+    DIR/truth/                regions.json, region_NNN.las, points.npz as for one scan
+                              (:mod:`.folder`), over all stations' points in the
+                              merged LAS's order (station 0 first)
+
+A pane is truth when all stations together give it ``MIN_CUT_POINTS`` points, as a
+person cutting it from the registered cloud would.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from glasscore.errors import OutputError, ParameterError
+from glasscore.io import atomic_path
+
+from .folder import POINT_TRUTH_FILE, SceneFolder, _swap_into_place, _write_into, check_output_dir
+from .model import Scene, rotation_z
+from .physics import PhysicsParams, preset_name, resolve_physics
+from .raycast import ScanPattern
+from .scan import LAS_SCALE, Progress, las_offsets, quantize, resolve_pattern, write_las_points
+from .truth import regions_document
+
+#: Seconds between the last point of one station and the first of the next in the
+#: merged LAS's GPS time (moving and levelling the tripod), and a station's duration.
+STATION_PAUSE_S = 300.0
+STATION_SCAN_S = 120.0
+
+
+def station_yaw_deg(k: int, /) -> float:
+    """The yaw of station ``k``'s own frame against the world (E57 pose rotation): a
+    scanner is set up facing any way; 0 for station 0."""
+    return (137.5 * k) % 360.0
+
+
+def write_building_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
+                          stations: int | Sequence[Sequence[float]] | None = None,
+                          step_deg: float | None = None,
+                          physics: PhysicsParams | str | None = None, seed: int | None = None,
+                          overwrite: bool = False, progress: Progress | None = None,
+                          pattern: ScanPattern | str | None = None,
+                          detect_input: str = "e57") -> SceneFolder:
+    """Scan ``scene`` from several stations and write the project folder (see the module
+    docstring).
+
+    Parameters
+    ----------
+    stations : int or sequence of (x, y, z), optional
+        How many of the layout's stations (``scene.all_stations()``) to use, or the
+        stations themselves (local frame). Default: all of the layout's.
+    step_deg, physics, seed, overwrite, progress, pattern
+        As for :func:`~.folder.write_scene_folder`; station ``k`` uses noise seed
+        ``seed + k``.
+    detect_input : str
+        ``"e57"`` or ``"las"``: which of the two a suite runs detection on (recorded in
+        ``scene.json`` as ``simulation.detect_input``).
+    """
+    if detect_input not in ("e57", "las"):
+        raise ParameterError(f"detect_input must be 'e57' or 'las', got {detect_input!r}")
+    own = scene.all_stations()
+    if stations is None:
+        local = own
+    elif isinstance(stations, int):
+        if not 1 <= stations <= len(own):
+            raise ParameterError(f"layout {scene.layout!r} has {len(own)} station(s), "
+                                 f"asked for {stations}")
+        local = own[:stations]
+    else:
+        local = [tuple(float(v) for v in s) for s in stations]  # type: ignore[misc]
+    out = Path(out_dir)
+    check_output_dir(out, overwrite=overwrite)
+    phys = resolve_physics(physics)
+    preset = physics if isinstance(physics, str) else preset_name(phys)
+    grid = resolve_pattern(pattern, step_deg, phys)
+    base_seed = int(seed if seed is not None else (scene.seed or 0))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    ok = False
+    try:
+        parts = []
+        for k, st in enumerate(local):
+            sub = tmp / f"station_{k}"
+            sub.mkdir()
+
+            def forward(stage: str, frac: float, *, k: int = k) -> None:
+                if progress is not None:
+                    progress(f"station {k + 1}/{len(local)} {stage}", frac)
+
+            scene_k = replace(scene, scanner=st)
+            parts.append(_write_into(scene_k, sub, grid=grid, physics=phys, preset=preset,
+                                     seed=base_seed + k, progress=forward, compress=False))
+        result = _combine(scene, tmp, parts, [scene.to_world(np.asarray([s]))[0]
+                                              for s in local], detect_input)
+        for k in range(len(local)):
+            shutil.rmtree(tmp / f"station_{k}")
+        _swap_into_place(tmp, out)
+        ok = True
+    finally:
+        if not ok:
+            shutil.rmtree(tmp, ignore_errors=True)
+    paths = {k: out / p.relative_to(tmp) for k, p in result.paths.items()}
+    return SceneFolder(paths, result.n_points, result.region_points)
+
+
+def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
+             world: list[np.ndarray], detect_input: str) -> SceneFolder:
+    import laspy
+    import pye57
+
+    name = scene.name
+    offsets = las_offsets(replace(scene, scanner=scene.all_stations()[0]))
+    las_path = folder / f"{name}.las"
+    e57_path = folder / f"{name}.e57"
+    header = laspy.LasHeader(point_format=6, version="1.4")
+    header.scales = np.array([LAS_SCALE] * 3)
+    header.offsets = offsets
+    header.generating_software = "glasscore-eval simulate"
+    kinds, panes = [], []
+    n_total = 0
+    with laspy.open(las_path, mode="w", header=header) as writer:
+        e57 = pye57.E57(str(e57_path), mode="w")
+        try:
+            for k, part in enumerate(parts):
+                las = laspy.read(part.paths["scan"])
+                xyz = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
+                n = xyz.shape[0]
+                rec = laspy.ScaleAwarePointRecord.zeros(n, header=header)
+                rec.x, rec.y, rec.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+                rec.intensity = las.intensity
+                rec.return_number = np.maximum(np.asarray(las.return_number), 1)
+                rec.number_of_returns = np.maximum(np.asarray(las.number_of_returns), 1)
+                rec.point_source_id = np.full(n, k, dtype=np.uint16)
+                rec.gps_time = (k * (STATION_SCAN_S + STATION_PAUSE_S)
+                                + np.linspace(0.0, STATION_SCAN_S, n, endpoint=False))
+                writer.write_points(rec)
+                # E57: the scanner's own frame, turned by the station's yaw.
+                rot = rotation_z(station_yaw_deg(k))
+                local = (xyz - world[k]) @ rot
+                half = np.radians(station_yaw_deg(k)) / 2
+                e57.write_scan_raw(
+                    {"cartesianX": local[:, 0], "cartesianY": local[:, 1],
+                     "cartesianZ": local[:, 2],
+                     "intensity": np.asarray(las.intensity, dtype=np.float64) / 65535.0},
+                    name=f"station {k}",
+                    rotation=np.array([np.cos(half), 0.0, 0.0, np.sin(half)]),
+                    translation=np.asarray(world[k], dtype=np.float64))
+                with np.load(part.paths["points"]) as z:
+                    kinds.append(z["kind"])
+                    panes.append(z["pane"])
+                n_total += n
+        finally:
+            e57.close()
+    truth = folder / "truth"
+    truth.mkdir()
+    regions_docs = [json.loads(p.paths["regions"].read_text(encoding="utf-8")) for p in parts]
+    n_regions = len(regions_docs[0]["regions"]) + len(regions_docs[0]["unseen"])
+    files, counts = [], []
+    paths: dict[str, Path] = {"scan": las_path, "e57": e57_path}
+    for r in range(n_regions):
+        fname = f"region_{r + 1:03d}.las"
+        files.append(fname)
+        clouds = [p.paths[f"region_{r + 1:03d}"] for p in parts
+                  if f"region_{r + 1:03d}" in p.paths]
+        counts.append(int(sum(p.region_points[r] for p in parts)))
+        if not clouds:
+            continue
+        # Each station's cloud has its own offsets: join them by their coordinates.
+        read = [laspy.read(c) for c in clouds]
+        xyz = np.concatenate([np.column_stack([c.x, c.y, c.z]) for c in read])
+        ints, _ = quantize(xyz, offsets)
+        returns = None
+        if all(np.asarray(c.return_number).max(initial=0) > 0 for c in read):
+            returns = (np.concatenate([np.asarray(c.return_number) for c in read]),
+                       np.concatenate([np.asarray(c.number_of_returns) for c in read]))
+        paths[f"region_{r + 1:03d}"] = write_las_points(
+            truth / fname, ints, np.concatenate([np.asarray(c.intensity) for c in read]),
+            offsets, returns)
+    doc_regions = regions_document(scene, files, counts)
+    for entry in doc_regions["unseen"]:  # unseen from all stations: no file
+        p = truth / f"region_{entry['id']:03d}.las"
+        if p.exists():
+            p.unlink()
+            paths.pop(f"region_{entry['id']:03d}", None)
+    (truth / "regions.json").write_text(json.dumps(doc_regions, indent=1) + "\n",
+                                        encoding="utf-8")
+    paths["regions"] = truth / "regions.json"
+    with atomic_path(truth / POINT_TRUTH_FILE) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, kind=np.concatenate(kinds), pane=np.concatenate(panes))
+    paths["points"] = truth / POINT_TRUTH_FILE
+    csv_lines = ["id,x,y,z"] + [f"{k},{w[0]:.6f},{w[1]:.6f},{w[2]:.6f}"
+                                for k, w in enumerate(world)]
+    (folder / f"{name}.stations.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
+    paths["stations"] = folder / f"{name}.stations.csv"
+    sx, sy, sz = world[0]
+    (folder / f"{name}.scanner.txt").write_text(f"{sx:.6f} {sy:.6f} {sz:.6f}\n",
+                                                encoding="utf-8")
+    paths["scanner"] = folder / f"{name}.scanner.txt"
+    doc = json.loads(parts[0].paths["scene"].read_text(encoding="utf-8"))
+    sim = doc["simulation"]
+    sim["n_points"] = int(n_total)
+    sim["detect_input"] = detect_input
+    sim["las_offsets"] = [float(v) for v in offsets]
+    sim["stations"] = [{"id": k, "world": [float(v) for v in w],
+                        "yaw_deg": station_yaw_deg(k), "n_points": int(p.n_points)}
+                       for k, (w, p) in enumerate(zip(world, parts, strict=True))]
+    (folder / "scene.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    paths["scene"] = folder / "scene.json"
+    if n_total == 0:
+        raise OutputError(f"no station of {name} saw anything")
+    return SceneFolder(paths, n_total, counts)
