@@ -223,7 +223,7 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
                                                         intensity=intensity, report=rep,
                                                         typical=typical,
                                                         return_number=return_number)
-    candidates = [to_candidate(op, i) for i, op in enumerate(openings, start=1)]
+    candidates = [to_candidate(op, i, width=proj.width) for i, op in enumerate(openings, start=1)]
     candidate_id = np.zeros(n, dtype=np.int32)
     windows: list[Window] = []
     with prog.stage("windows"):

@@ -147,7 +147,10 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     colours = {"glass": (0, 200, 0), "mirror": (255, 0, 255), "opening": (0, 220, 255)}
     for op in openings:
         c0, r0, c1, r1 = op.bbox_px
-        cv2.rectangle(vis, (c0, r0), (c1, r1), colours.get(op.kind, (255, 255, 255)), 1)
+        colour = colours.get(op.kind, (255, 255, 255))
+        cv2.rectangle(vis, (c0, r0), (min(c1, w - 1), r1), colour, 1)
+        if c1 >= w:  # across the azimuth seam: the rest from column 0
+            cv2.rectangle(vis, (0, r0), (c1 - w, r1), colour, 1)
     return openings, walls, vis
 
 
@@ -183,8 +186,13 @@ def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.floa
     return out
 
 
-def to_candidate(op: Opening, cid: int, /) -> Candidate:
-    """The opening's pixel box as a candidate for ``windows.json``."""
+def to_candidate(op: Opening, cid: int, /, *, width: int) -> Candidate:
+    """The opening's pixel box as a candidate for ``windows.json``. A box across the
+    azimuth seam (internally ``col1 >= width``) is written with ``col1`` back in the
+    image, so ``col0 > col1`` says it runs on from the last column to column ``col1``."""
     c0, r0, c1, r1 = op.bbox_px
+    if c1 >= width:
+        c1 -= width
     return Candidate(id=cid, accepted=True, polygon_px=[[c0, r0], [c1, r0], [c1, r1], [c0, r1]],
-                     bbox_px=op.bbox_px, corner_angles_deg=[90.0, 90.0, 90.0, 90.0], reason="")
+                     bbox_px=(c0, r0, c1, r1), corner_angles_deg=[90.0, 90.0, 90.0, 90.0],
+                     reason="")

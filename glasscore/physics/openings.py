@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from glasscore.frustum import split_by_label
+from glasscore.frustum import split_by_label, union_bbox, wrapped_bbox
 from glasscore.geometry import Rectangle, weighted_median
 from glasscore.params import OpeningsParams
 from glasscore.physics.rays import Classes
@@ -57,6 +57,7 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
         return [], False
     th = (cl.through & mask).reshape(h, w).astype(np.uint8)
     n_lab, labels = cv2.connectedComponents(th, connectivity=4)
+    labels = _joined_across_seam(labels, n_lab, proj)
     flat_labels = labels.reshape(-1)
     lab_px = np.flatnonzero(flat_labels > 0)
     by_lab = split_by_label(lab_px, flat_labels[lab_px], n_lab)
@@ -81,6 +82,32 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
                 and op.box[3] - op.box[2] >= params.min_size_m and op.fill >= params.min_fill):
             out.append(op)
     return out, False
+
+
+def _joined_across_seam(labels: NDArray[np.int32], n_lab: int, proj: Projection,
+                        ) -> NDArray[np.int32]:
+    """Component labels with the pieces that meet across the azimuth seam (the first and
+    the last column of a full turn are neighbours) given one label: a window right behind
+    the scanner's azimuth of +-180 degrees is one opening, not two."""
+    if n_lab < 3 or proj.width * proj.deg_per_px < 360.0 - proj.deg_per_px:
+        return labels
+    left, right = labels[:, 0], labels[:, -1]
+    pairs = {(int(a), int(b)) for a, b in zip(left, right, strict=True) if a > 0 and b > 0
+             and a != b}
+    if not pairs:
+        return labels
+    parent = list(range(n_lab))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in pairs:
+        parent[find(b)] = find(a)
+    lut = np.array([find(i) for i in range(n_lab)], dtype=labels.dtype)
+    return lut[labels]
 
 
 def _pixel_dirs(proj: Projection, flat: NDArray[np.int64], du: float = 0.5,
@@ -112,7 +139,7 @@ def _opening_from_pixels(proj: Projection, wall: Wall, k: int,
     fill = float(area.sum() / max((u1 - u0) * (z1 - z0), 1e-9))
     rect = _rect_on_wall(wall, box)
     rows, cols = np.divmod(comp, proj.width)
-    bbox = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
+    bbox = wrapped_bbox(rows, cols, proj.width)
     return Opening(wall=k, rect=rect, box=box, pixels=comp, bbox_px=bbox,
                    fill=min(fill, 1.0), score=0.0, kind="opening", evidence={})
 
@@ -319,8 +346,7 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
                     ops[i] = Opening(
                         wall=ops[i].wall, rect=_rect_on_wall(wall, box), box=box,
                         pixels=np.concatenate([ops[i].pixels, ops[j].pixels]),
-                        bbox_px=(min(pa[0], pb[0]), min(pa[1], pb[1]), max(pa[2], pb[2]),
-                                 max(pa[3], pb[3])),
+                        bbox_px=union_bbox(pa, pb, proj.width),
                         fill=min(1.0, (area_a + area_b) / max((box[1] - box[0])
                                                                * (box[3] - box[2]), 1e-9)),
                         score=0.0, kind="opening", evidence={})
@@ -528,7 +554,7 @@ def split_at_frames(op: Opening, wall: Wall, proj: Projection, rel: NDArray[np.f
         px = op.pixels[inside]
         r, c = rows[inside], cols[inside]
         parts.append(Opening(wall=op.wall, rect=_rect_on_wall(wall, box), box=box, pixels=px,
-                             bbox_px=(int(c.min()), int(r.min()), int(c.max()), int(r.max())),
+                             bbox_px=wrapped_bbox(r, c, proj.width),
                              fill=op.fill, score=op.score, kind=op.kind,
                              evidence=dict(op.evidence)))
     return parts or [op]
