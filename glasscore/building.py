@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from glasscore.errors import GlassError, InputFileError, OutputError, ScannerPositionError
 from glasscore.fusion import FusedWindow, fuse_windows
+from glasscore.geometry import Rectangle, in_rectangle_slab
 from glasscore.io import (
     LasStations,
     Scan,
@@ -264,8 +265,19 @@ def detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> di
     """One job, as a Dask task: read the scan, detect, store the result in the cache.
 
     Returns the scan's ``windows.json`` document with a ``scan`` entry (what
-    ``windows.json``'s ``scans[]`` lists); the labels and images are in the cache.
+    ``windows.json``'s ``scans[]`` lists); the labels and images are in the cache. A
+    scan that cannot be done returns ``{"error": message}`` instead (one line; the
+    worker logs nothing), so one bad scan never takes the others down.
     """
+    try:
+        return _detect_scan(job, params, preset, cache_dir)
+    except (GlassError, ValueError, OSError, MemoryError) as exc:
+        return {"error": first_line(exc)}
+    except Exception as exc:  # a bug: name it, keep the other scans going
+        return {"error": f"internal error {type(exc).__name__}: {first_line(exc)}"}
+
+
+def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     cache = Path(cache_dir)
     scan = load_job_scan(job, cache)
@@ -339,7 +351,7 @@ def dask_client(*, workers: int, scheduler: str | None,
         logging.getLogger("distributed").setLevel(logging.ERROR)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=None, scheduler_kwargs={"dashboard": False},
-                      silence_logs=logging.ERROR if quiet else logging.INFO,
+                      silence_logs=logging.CRITICAL if quiet else logging.INFO,
                       memory_limit=memory_limit or "auto") as cluster, Client(cluster) as client:
         yield client
 
@@ -389,7 +401,12 @@ def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_
         for fut in as_completed(futures):
             job = futures[fut]
             if fut.status == "finished":
-                results[job.index] = fut.result()
+                doc = fut.result()
+                if "error" in doc:
+                    failures.append(Failure(job, str(doc["error"])))
+                    log.info("scan %d (%s) failed: %s", job.index, job.name, doc["error"])
+                else:
+                    results[job.index] = doc
             else:
                 exc = fut.exception()
                 text = first_line(exc) if exc is not None else "cancelled"
@@ -397,7 +414,7 @@ def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_
                     text = ("its worker died (out of memory? raise --worker-memory or use "
                             "fewer --workers)")
                 failures.append(Failure(job, text))
-                log.error("scan %d (%s) failed: %s", job.index, job.name, text)
+                log.info("scan %d (%s) failed: %s", job.index, job.name, text)
             report()
     return results, failures
 
@@ -466,10 +483,15 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         doc["scans_failed"] = [{"index": f.job.index, "name": f.job.name, "error": f.message}
                                for f in failures]
 
-    def labels_of(j: ScanJob) -> dict[str, NDArray[Any]]:
+    def labels_of(j: ScanJob, pts: NDArray[np.float64]) -> dict[str, NDArray[Any]]:
         with np.load(cache_dir / j.key / "labels.npz") as z:
             local, cand, ghost = z["window_id"], z["candidate_id"], z["ghost"]
+        if local.shape[0] != pts.shape[0]:
+            raise OutputError(f"{j.name} of {source.name!r} changed since it was "
+                              "detected: run again without --resume")
         wid = wid_lut[j.index][local]
+        label_unseen(wid, pts, [fw for fw in fused if j.index not in fw.seen_from],
+                     grow_m=params.label.grow_m, slab_m=params.label.slab_m)
         return {"glass_window_id": wid, "glass_score": score_lut[wid],
                 "glass_candidate_id": np.where(cand > 0, cand + offset[j.index],
                                                0).astype(np.int32),
@@ -478,10 +500,7 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
     def parts(keep_ghosts: bool = True) -> Iterator[tuple[Any, Any, dict[str, Any], int]]:
         for j in jobs:
             scan = load_job_scan(j, cache_dir)
-            lab = labels_of(j)
-            if lab["glass_window_id"].shape[0] != scan.points.shape[0]:
-                raise OutputError(f"{j.name} of {source.name!r} changed since it was "
-                                  "detected: run again without --resume")
+            lab = labels_of(j, scan.points)
             pts, inten = scan.points, scan.intensity
             if not keep_ghosts and lab["ghost"].size:
                 keep = ~lab["ghost"]
@@ -543,6 +562,35 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
     return {role: out / name for role, name in names.items()}, doc, fused
 
 
+def label_unseen(wid: NDArray[np.int32], pts: NDArray[np.float64],
+                 windows: Sequence[FusedWindow], /, *, grow_m: float, slab_m: float) -> None:
+    """Give a scan's points on the panes it did not find itself (other stations did)
+    the fused window's id, in place: the points within ``grow_m`` of the fused rectangle
+    and ``slab_m`` of its plane (the ``label`` settings), where they have no window yet.
+    So every scan's points of a pane are labelled, whichever station found it."""
+    if not windows or pts.shape[0] == 0:
+        return
+    lo_all, hi_all = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
+    reach = grow_m + slab_m
+    for fw in windows:
+        w = fw.window
+        lo, hi = w.corners.min(axis=0) - reach, w.corners.max(axis=0) + reach
+        if np.any(lo > hi_all) or np.any(hi < lo_all):
+            continue
+        near = np.flatnonzero(np.all((pts >= lo) & (pts <= hi), axis=1))
+        if near.size == 0:
+            continue
+        u = w.corners[1] - w.corners[0]
+        u /= max(float(np.linalg.norm(u)), 1e-12)
+        v = np.cross(w.normal, u)
+        rect = Rectangle(corners=w.corners, center=w.center, normal=w.normal, u=u, v=v,
+                         width_m=w.width_m, height_m=w.height_m)
+        on = near[in_rectangle_slab(np.asarray(pts[near], dtype=np.float64), rect,
+                                    grow_m=grow_m, slab_m=slab_m)]
+        on = on[wid[on] == 0]
+        wid[on] = w.id
+
+
 def ghost_flags(plan: Plan, cache_dir: Path, n_points: int, /) -> NDArray[np.bool_] | None:
     """The ghost flag of every point of the project, in the order of the merged cloud
     (scan after scan; a LAS's own order), or None for a method that finds no ghosts."""
@@ -573,7 +621,8 @@ def _scan_entry(scan: dict[str, Any], *, per_scan: bool, stem: str) -> dict[str,
 
 def _write_las_stations(path: Path, source: Path, jobs: Sequence[ScanJob],
                         stations: LasStations, cache_dir: Path,
-                        labels_of: Callable[[ScanJob], dict[str, NDArray[Any]]]) -> None:
+                        labels_of: Callable[[ScanJob, NDArray[np.float64]],
+                                            dict[str, NDArray[Any]]]) -> None:
     """The labelled copy of a multi-station LAS: the input's records in its order (every
     field kept, :func:`write_labelled_las`), each point with its station's labels."""
     from glasscore.io import LasSource
@@ -583,7 +632,7 @@ def _write_las_stations(path: Path, source: Path, jobs: Sequence[ScanJob],
     full = {name: np.zeros(n, dtype=dt) for name, dt in LABELS.items()}
     for j in jobs:
         rows = np.load(cache_dir / "stations" / j.key / "rows.npy")
-        lab = labels_of(j)
+        lab = labels_of(j, np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r"))
         for name in LABELS:
             full[name][rows] = lab[name]
     # write_labelled_las copies the file's records and needs only their count from the

@@ -43,7 +43,8 @@ MIN_IOU = 0.3
 @dataclass(frozen=True)
 class FusedWindow:
     """One pane: its fused window, the scan indices it was seen from (ascending) and its
-    views as ``(scan index, window id in that scan)`` pairs."""
+    views as ``(scan index, window id in that scan)`` pairs, the heaviest view (whose
+    candidate the fused window keeps) first."""
 
     window: Window
     seen_from: tuple[int, ...]
@@ -112,9 +113,11 @@ def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[Fu
         groups.setdefault(find(i), []).append(i)
     out = []
     for k, members in enumerate(sorted(groups.values(), key=min), start=1):
+        heaviest_first = sorted(members, key=lambda i: -_weight(views[i][1]))
         out.append(FusedWindow(window=_fused([views[i][1] for i in members], k),
                                seen_from=tuple(sorted({views[i][0] for i in members})),
-                               views=tuple((views[i][0], views[i][1].id) for i in members)))
+                               views=tuple((views[i][0], views[i][1].id)
+                                           for i in heaviest_first)))
     return out
 
 
