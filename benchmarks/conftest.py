@@ -27,6 +27,8 @@ PRESETS = ("thesis", "physics")
 #: on a shared machine).
 ROUNDS = {"1m": 3, "10m": 2, "40m": 2}
 RESULTS = pytest.StashKey[dict[tuple[str, str], dict[str, Any]]]()
+#: Rows of the project table (benchmarks/test_project.py): one dict per run.
+PROJECTS = pytest.StashKey[list[dict[str, Any]]]()
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -38,6 +40,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="timed rounds per benchmark (default: 3 at 1m, 2 above)")
     group.addoption("--bench-table", default=None,
                     help="also write the results table (Markdown) to this file")
+    group.addoption("--bench-stations", default="10",
+                    help="comma-separated station counts of the cost-per-station runs "
+                         "(small stations; default 10, the issue's 10,50,200)")
 
 
 def bench_sizes(config: pytest.Config) -> list[str]:
@@ -53,6 +58,7 @@ def bench_sizes(config: pytest.Config) -> list[str]:
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config: pytest.Config) -> None:
     config.stash[RESULTS] = {}
+    config.stash[PROJECTS] = []
     # pyproject's addopts skip benchmarks in the ordinary run; --benchmark-enable here
     # means "run them" (this runs before pytest-benchmark reads its options).
     if config.getoption("benchmark_enable", default=False):
@@ -64,6 +70,9 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
         metafunc.parametrize("size", bench_sizes(metafunc.config), scope="session")
     if "preset" in metafunc.fixturenames:
         metafunc.parametrize("preset", PRESETS)
+    if "n_stations" in metafunc.fixturenames:
+        raw = str(metafunc.config.getoption("--bench-stations"))
+        metafunc.parametrize("n_stations", [int(v) for v in raw.split(",") if v.strip()])
 
 
 @dataclass
@@ -195,8 +204,32 @@ def results_table(results: dict[tuple[str, str], dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def record_project(config: pytest.Config, row: dict[str, Any]) -> None:
+    """One row of the project table (a ``glasscore detect`` over a project)."""
+    config.stash[PROJECTS].append(row)
+
+
+def projects_table(rows: list[dict[str, Any]]) -> str:
+    """The Markdown table of the project runs (see BENCHMARKS.md)."""
+    lines = [f"Machine: {machine()}", "",
+             "| run | stations | points per station | workers | seconds | seconds per station "
+             "| ratio to 1 worker | worker peak RSS | worker RSS / XYZ |",
+             "|" + "---|" * 9]
+    for r in rows:
+        lines.append(
+            f"| {r['run']} | {r['stations']} | {r['points_per_station']:,} | {r['workers']} "
+            f"| {r['seconds']:.1f} | {r['seconds'] / r['stations']:.2f} "
+            f"| {_f(r.get('ratio'))} | {r['worker_peak_rss'] / 2**20:.0f} MiB "
+            f"| {r['worker_peak_rss'] / (24 * r['points_per_station']):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int,
                             config: pytest.Config) -> None:
+    projects = config.stash.get(PROJECTS, [])
+    if projects:
+        terminalreporter.section("glasscore project table")
+        terminalreporter.write(projects_table(projects))
     results = config.stash.get(RESULTS, {})
     if not results:
         return

@@ -438,15 +438,17 @@ def _detect_project(scene: LoadedScene, out: Path, *, preset: str, params: Any,
     las = scene.project.suffix.lower() != ".e57"
     plan = building.plan_scans(scene.project, preset=preset, params=params, cache_dir=cache,
                                stations_file=scene.stations, scan=scene.scan if las else None)
-    results, failures = building.run_scans(plan.jobs, params=params, preset=preset,
-                                           cache_dir=cache, workers=2, progress=progress)
-    if failures:
-        raise SuiteError(f"scene {scene.name}: " + "; ".join(
-            f"{f.job.name} failed: {f.message}" for f in failures))
-    building.write_project(plan.jobs, results, out, source=scene.project,
-                           display_source=str(scene.project), preset=preset, params=params,
-                           cache_dir=cache, by=plan.by, overwrite=True,
-                           stations=plan.stations)
+    with building.dask_client(workers=2, scheduler=None) as client:
+        results, failures = building.run_scans(plan.jobs, params=params, preset=preset,
+                                               cache_dir=cache, client=client,
+                                               progress=progress)
+        if failures:
+            raise SuiteError(f"scene {scene.name}: " + "; ".join(
+                f"{f.job.name} failed: {f.message}" for f in failures))
+        building.write_project(plan.jobs, results, out, source=scene.project,
+                               display_source=str(scene.project), preset=preset,
+                               params=params, cache_dir=cache, by=plan.by, overwrite=True,
+                               stations=plan.stations, client=client)
     return out, building.ghost_flags(plan, cache, len(scene.scan.points))
 
 

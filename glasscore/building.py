@@ -50,9 +50,11 @@ from glasscore.io import (
     read_scan,
     read_stations_file,
     write_labelled_las,
-    write_las_parts,
-    write_ply_parts,
+    write_ply,
 )
+from glasscore.io.atomic import write_at
+from glasscore.io.las import las_part_header, las_part_records, start_las_from_parts
+from glasscore.io.ply import ply_part_records, ply_record_size, start_ply_from_parts
 from glasscore.io.scan import first_line
 from glasscore.outputs import move_into, staging, windows_obj, write_images
 from glasscore.params import Params, to_dict
@@ -357,11 +359,11 @@ def dask_client(*, workers: int, scheduler: str | None,
 
 
 def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_dir: Path,
-              workers: int = 2, scheduler: str | None = None, resume: bool = False,
-              memory_limit: str | None = None,
+              client: Any, resume: bool = False,
               progress: Progress | None = None) -> tuple[dict[int, dict[str, Any]],
                                                           list[Failure]]:
-    """Run :func:`detect_scan` for every job (see the module docstring).
+    """Run :func:`detect_scan` for every job on the Dask ``client`` (see the module
+    docstring and :func:`dask_client`).
 
     Returns
     -------
@@ -391,42 +393,49 @@ def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_
     report()
     if not todo:
         return results, failures
+    futures = {client.submit(detect_scan, job, params, preset, str(cache_dir),
+                             key=f"glasscore-scan-{job.key}", pure=False): job
+               for job in todo}
+    for job, doc, error in _completed(futures):
+        if error is not None:
+            failures.append(Failure(job, error))
+            log.info("scan %d (%s) failed: %s", job.index, job.name, error)
+        else:
+            results[job.index] = doc
+        report()
+    return results, failures
+
+
+def _completed(futures: dict[Any, ScanJob]) -> Iterator[tuple[ScanJob, dict[str, Any],
+                                                              str | None]]:
+    """``(job, result, error)`` as the tasks finish; ``error`` is None for a result
+    without ``"error"``."""
     from distributed import as_completed
 
-    with dask_client(workers=max(1, min(workers, len(todo))), scheduler=scheduler,
-                     memory_limit=memory_limit) as client:
-        futures = {client.submit(detect_scan, job, params, preset, str(cache_dir),
-                                 key=f"glasscore-scan-{job.key}", pure=False): job
-                   for job in todo}
-        for fut in as_completed(futures):
-            job = futures[fut]
-            if fut.status == "finished":
-                doc = fut.result()
-                if "error" in doc:
-                    failures.append(Failure(job, str(doc["error"])))
-                    log.info("scan %d (%s) failed: %s", job.index, job.name, doc["error"])
-                else:
-                    results[job.index] = doc
-            else:
-                exc = fut.exception()
-                text = first_line(exc) if exc is not None else "cancelled"
-                if type(exc).__name__ == "KilledWorker":
-                    text = ("its worker died (out of memory? raise --worker-memory or use "
-                            "fewer --workers)")
-                failures.append(Failure(job, text))
-                log.info("scan %d (%s) failed: %s", job.index, job.name, text)
-            report()
-    return results, failures
+    for fut in as_completed(futures):
+        job = futures[fut]
+        if fut.status == "finished":
+            doc = fut.result()
+            yield job, doc, (str(doc["error"]) if "error" in doc else None)
+            continue
+        exc = fut.exception()
+        text = first_line(exc) if exc is not None else "cancelled"
+        if type(exc).__name__ == "KilledWorker":
+            text = ("its worker died (out of memory? raise --worker-memory or use "
+                    "fewer --workers)")
+        yield job, {}, text
 
 
 def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], out: Path,
                   /, *, source: Path, display_source: str, preset: str, params: Params,
                   cache_dir: Path, by: str, overwrite: bool, clean: bool = False,
                   per_scan: bool = False, stations: LasStations | None = None,
-                  failures: Sequence[Failure] = ()
+                  failures: Sequence[Failure] = (), client: Any,
+                  progress: Progress | None = None,
                   ) -> tuple[dict[str, Path], dict[str, Any], list[FusedWindow]]:
     """Fuse the scans' windows and write the output contract for the project; the
-    ``failures`` (``--skip-failed``) are listed in ``scans_failed``.
+    ``failures`` (``--skip-failed``) are listed in ``scans_failed``. Each scan's
+    labelled part is made by :func:`write_scan_part` on the Dask ``client``.
 
     Returns the paths written by role, the ``windows.json`` document and the fused
     windows.
@@ -483,32 +492,6 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         doc["scans_failed"] = [{"index": f.job.index, "name": f.job.name, "error": f.message}
                                for f in failures]
 
-    def labels_of(j: ScanJob, pts: NDArray[np.float64]) -> dict[str, NDArray[Any]]:
-        with np.load(cache_dir / j.key / "labels.npz") as z:
-            local, cand, ghost = z["window_id"], z["candidate_id"], z["ghost"]
-        if local.shape[0] != pts.shape[0]:
-            raise OutputError(f"{j.name} of {source.name!r} changed since it was "
-                              "detected: run again without --resume")
-        wid = wid_lut[j.index][local]
-        label_unseen(wid, pts, [fw for fw in fused if j.index not in fw.seen_from],
-                     grow_m=params.label.grow_m, slab_m=params.label.slab_m)
-        return {"glass_window_id": wid, "glass_score": score_lut[wid],
-                "glass_candidate_id": np.where(cand > 0, cand + offset[j.index],
-                                               0).astype(np.int32),
-                "ghost": ghost}
-
-    def parts(keep_ghosts: bool = True) -> Iterator[tuple[Any, Any, dict[str, Any], int]]:
-        for j in jobs:
-            scan = load_job_scan(j, cache_dir)
-            lab = labels_of(j, scan.points)
-            pts, inten = scan.points, scan.intensity
-            if not keep_ghosts and lab["ghost"].size:
-                keep = ~lab["ghost"]
-                pts = pts[keep]
-                inten = None if inten is None else inten[keep]
-                lab = {k: v[keep] for k, v in lab.items() if k != "ghost"}
-            yield pts, inten, lab, j.index
-
     lo = np.min([results[j.index]["scan"]["bounds"][0] for j in jobs], axis=0)
     hi = np.max([results[j.index]["scan"]["bounds"][1] for j in jobs], axis=0)
     bounds = (np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64))
@@ -535,26 +518,52 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         if len(jobs) > 1:
             for j in jobs:
                 shutil.copytree(cache_dir / j.key / "images", img / f"scan_{j.index}")
-        if per_scan:
-            (stage / "scans").mkdir()
-            for pts, inten, lab, idx in parts():
-                base = stage / "scans" / f"{stem}_scan{idx}_glass"
-                write_las_parts(base.with_suffix(".las"),
-                                [(pts, inten, lab, idx)], bounds=bounds, extra=LABELS)
-                write_ply_parts(base.with_suffix(".ply"), [(pts, lab)],
-                                n_points=pts.shape[0], scalars=LABELS)
-        elif stations is not None:
-            _write_las_stations(stage / names["las"], source, jobs, stations, cache_dir,
-                                labels_of)
-            write_ply_parts(stage / names["ply"], ((p, lab) for p, _, lab, _ in parts()),
-                            n_points=doc["n_points"], scalars=LABELS)
-        else:
-            write_las_parts(stage / names["las"], parts(), bounds=bounds, extra=LABELS)
-            write_ply_parts(stage / names["ply"], ((p, lab) for p, _, lab, _ in parts()),
-                            n_points=doc["n_points"], scalars=LABELS)
+        # Each scan's labelled part is made on a worker (read, label, encode) and written
+        # in place into files whose headers are written here: nothing is copied twice.
+        parts_dir = stage / ".parts"
+        (parts_dir / "scans").mkdir(parents=True)
+        header = las_part_header(bounds, LABELS)
+        n_all = [int(results[j.index]["n_points"]) for j in jobs]
+        n_clean = [n - int(results[j.index].get("ghost_points", 0)) for j, n in
+                   zip(jobs, n_all, strict=True)]
+        targets: dict[str, tuple[str, int, int]] = {}  # role -> (path, offset, record size)
+        if not per_scan and stations is None:
+            off = start_las_from_parts(stage / names["las"], header, sum(n_all), bounds)
+            targets["las"] = (str(stage / names["las"]), off, header.point_format.size)
+            off = start_ply_from_parts(stage / names["ply"], n_points=sum(n_all),
+                                       scalars=LABELS)
+            targets["ply"] = (str(stage / names["ply"]), off, ply_record_size(LABELS))
         if clean:
-            write_las_parts(stage / names["clean"], parts(keep_ghosts=False), bounds=bounds,
-                            extra=LABELS)
+            off = start_las_from_parts(stage / names["clean"], las_part_header(bounds, LABELS),
+                                       sum(n_clean), bounds)
+            targets["clean"] = (str(stage / names["clean"]), off, header.point_format.size)
+        spec = PartSpec(bounds=bounds, grow_m=params.label.grow_m, slab_m=params.label.slab_m,
+                        per_scan=per_scan, stem=stem, targets=targets,
+                        labels_only=stations is not None and not per_scan)
+        starts = np.concatenate([[0], np.cumsum(n_all)]).astype(int)
+        clean_starts = np.concatenate([[0], np.cumsum(n_clean)]).astype(int)
+        futures = {client.submit(write_scan_part, j, str(cache_dir), str(parts_dir),
+                                 ScanLabels(wid_lut[j.index], score_lut, offset[j.index],
+                                            [fw.window for fw in fused
+                                             if j.index not in fw.seen_from],
+                                            start=int(starts[k]),
+                                            clean_start=int(clean_starts[k])),
+                                 spec, key=f"glasscore-part-{j.key}", pure=False): j
+                   for k, j in enumerate(jobs)}
+        done = 0
+        for job, _part, error in _completed(futures):
+            if error is not None:
+                raise OutputError(f"cannot write the labels of {job.name} of "
+                                  f"{source.name!r}: {error}")
+            done += 1
+            if progress is not None:
+                progress(f"write {done}/{len(jobs)}", done / len(jobs))
+        if per_scan:
+            os.replace(parts_dir / "scans", stage / "scans")
+        elif stations is not None:
+            _write_las_stations(stage / names["las"], stage / names["ply"], source, jobs,
+                                stations, cache_dir, parts_dir)
+        shutil.rmtree(parts_dir)
         move_into(stage, out, names.values())
         for stale in (f"{stem}_clean.las",) if not clean else ():
             if (out / stale).is_file():
@@ -563,7 +572,7 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
 
 
 def label_unseen(wid: NDArray[np.int32], pts: NDArray[np.float64],
-                 windows: Sequence[FusedWindow], /, *, grow_m: float, slab_m: float) -> None:
+                 windows: Sequence[Window], /, *, grow_m: float, slab_m: float) -> None:
     """Give a scan's points on the panes it did not find itself (other stations did)
     the fused window's id, in place: the points within ``grow_m`` of the fused rectangle
     and ``slab_m`` of its plane (the ``label`` settings), where they have no window yet.
@@ -572,8 +581,7 @@ def label_unseen(wid: NDArray[np.int32], pts: NDArray[np.float64],
         return
     lo_all, hi_all = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
     reach = grow_m + slab_m
-    for fw in windows:
-        w = fw.window
+    for w in windows:
         lo, hi = w.corners.min(axis=0) - reach, w.corners.max(axis=0) + reach
         if np.any(lo > hi_all) or np.any(hi < lo_all):
             continue
@@ -619,24 +627,116 @@ def _scan_entry(scan: dict[str, Any], *, per_scan: bool, stem: str) -> dict[str,
     return entry
 
 
-def _write_las_stations(path: Path, source: Path, jobs: Sequence[ScanJob],
-                        stations: LasStations, cache_dir: Path,
-                        labels_of: Callable[[ScanJob, NDArray[np.float64]],
-                                            dict[str, NDArray[Any]]]) -> None:
+def _write_las_stations(las_path: Path, ply_path: Path, source: Path,
+                        jobs: Sequence[ScanJob], stations: LasStations, cache_dir: Path,
+                        parts_dir: Path) -> None:
     """The labelled copy of a multi-station LAS: the input's records in its order (every
-    field kept, :func:`write_labelled_las`), each point with its station's labels."""
+    field kept, :func:`write_labelled_las`), each point with its station's labels; and
+    the PLY of the same points in the same order."""
     from glasscore.io import LasSource
 
     assert stations.ids is not None
     n = stations.ids.shape[0]
     full = {name: np.zeros(n, dtype=dt) for name, dt in LABELS.items()}
+    xyz = np.zeros((n, 3), dtype=np.float64)
     for j in jobs:
         rows = np.load(cache_dir / "stations" / j.key / "rows.npy")
-        lab = labels_of(j, np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r"))
-        for name in LABELS:
-            full[name][rows] = lab[name]
+        with np.load(parts_dir / f"{j.index}.labels.npz") as z:
+            for name in LABELS:
+                full[name][rows] = z[name]
+        xyz[rows] = np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r")
     # write_labelled_las copies the file's records and needs only their count from the
     # scan: a zero-copy (n, 3) view stands for the points.
     scan = Scan(points=np.broadcast_to(np.zeros(3), (n, 3)), intensity=None, scanner=None,
                 source=source, las_source=LasSource.of(source, n))
-    write_labelled_las(path, scan, full)
+    write_labelled_las(las_path, scan, full)
+    write_ply(ply_path, xyz, scalars=full)
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """What every scan's part is written for (:func:`write_scan_part`): the project's
+    bounds (fixing the LAS scales and offsets), the ``label`` settings, and the outputs
+    asked for (``labels_only``: a LAS input's stations, whose labels the client scatters
+    into the input's order)."""
+
+    bounds: tuple[NDArray[np.float64], NDArray[np.float64]]
+    grow_m: float
+    slab_m: float
+    per_scan: bool
+    stem: str
+    labels_only: bool
+    #: The files parts are written into: role (``las``, ``ply``, ``clean``) -> (path,
+    #: offset of the first record, record size).
+    targets: dict[str, tuple[str, int, int]]
+
+
+@dataclass(frozen=True)
+class ScanLabels:
+    """How one scan's own labels become the project's: its window ids -> fused ids
+    (``wid_lut``), each fused window's score, the offset of its candidate ids, and the
+    fused windows it did not find itself (:func:`label_unseen`)."""
+
+    wid_lut: NDArray[np.int32]
+    score_lut: NDArray[np.float32]
+    cand_offset: int
+    unseen: list[Window]
+    #: The scan's first record in the project's files (all points; without ghosts).
+    start: int = 0
+    clean_start: int = 0
+
+
+def write_scan_part(job: ScanJob, cache_dir: str, parts_dir: str, labels: ScanLabels,
+                    spec: PartSpec) -> dict[str, Any]:
+    """One scan's labelled part, as a Dask task: its records written in place into the
+    project's files (``spec.targets``, at the scan's first record); with ``per_scan`` the
+    scan's own ``scans/<stem>_scan<index>_glass.las`` and ``.ply``; with ``labels_only``
+    ``<index>.labels.npz`` (for a LAS input's order). Returns ``{"n": points}``, or
+    ``{"error": message}``."""
+    try:
+        return _write_scan_part(job, Path(cache_dir), Path(parts_dir), labels, spec)
+    except (GlassError, ValueError, OSError, MemoryError) as exc:
+        return {"error": first_line(exc)}
+    except Exception as exc:  # a bug: name it
+        return {"error": f"internal error {type(exc).__name__}: {first_line(exc)}"}
+
+
+def _write_scan_part(job: ScanJob, cache: Path, parts: Path, labels: ScanLabels,
+                     spec: PartSpec) -> dict[str, Any]:
+    scan = load_job_scan(job, cache)
+    pts = scan.points
+    with np.load(cache / job.key / "labels.npz") as z:
+        local, cand, ghost = z["window_id"], z["candidate_id"], z["ghost"]
+    if local.shape[0] != pts.shape[0]:
+        raise OutputError(f"{job.name} of {job.source.name!r} changed since it was "
+                          "detected: run again without --resume")
+    wid = labels.wid_lut[local]
+    label_unseen(wid, pts, labels.unseen, grow_m=spec.grow_m, slab_m=spec.slab_m)
+    lab = {"glass_window_id": wid, "glass_score": labels.score_lut[wid],
+           "glass_candidate_id": np.where(cand > 0, cand + labels.cand_offset,
+                                          0).astype(np.int32)}
+    if spec.labels_only:
+        np.savez(parts / f"{job.index}.labels.npz", **lab)
+        return {"n": int(pts.shape[0])}
+    header = las_part_header(spec.bounds, LABELS)
+    if spec.per_scan:
+        base = parts / "scans" / f"{spec.stem}_scan{job.index}_glass"
+        off = start_las_from_parts(base.with_suffix(".las"), header, pts.shape[0],
+                                   spec.bounds)
+        write_at(base.with_suffix(".las"), off,
+                 las_part_records(header, pts, scan.intensity, lab, job.index))
+        write_ply(base.with_suffix(".ply"), pts, scalars=lab)
+    for role, (path, off, size) in spec.targets.items():
+        if role == "clean":
+            keep = ~ghost if ghost.size else np.ones(pts.shape[0], dtype=bool)
+            rec = las_part_records(header, pts[keep], None if scan.intensity is None
+                                   else scan.intensity[keep],
+                                   {k: v[keep] for k, v in lab.items()}, job.index)
+            write_at(Path(path), off + labels.clean_start * size, rec)
+        elif role == "las":
+            write_at(Path(path), off + labels.start * size,
+                     las_part_records(header, pts, scan.intensity, lab, job.index))
+        else:
+            write_at(Path(path), off + labels.start * size,
+                     ply_part_records(pts, lab, LABELS))
+    return {"n": int(pts.shape[0])}

@@ -206,26 +206,29 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
                                    cache_dir=cache, scan_indices=args.scan_index,
                                    stations_file=args.stations, scan=scan, progress=bar)
         del scan  # a LAS's stations are in the cache now: each task reads its own
-        results, failures = building.run_scans(
-            plan.jobs, params=params, preset=args.preset, cache_dir=cache,
-            workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-            memory_limit=args.worker_memory, progress=bar)
-        if failures and (not args.skip_failed or not results):
-            listed = "; ".join(f"scan {f.job.index} ({f.job.name!r}): {f.message}"
-                               for f in failures[:3])
-            more = f" and {len(failures) - 3} more" if len(failures) > 3 else ""
-            kept = (f"; the results of the other {len(results)} are kept in --out: fix "
-                    "the input and run again with --resume, or pass --skip-failed to "
-                    "write the outputs without the failed scans") if results else ""
-            raise GlassError(f"{len(failures)} of {len(plan.jobs)} scans failed: "
-                             f"{listed}{more}{kept}")
-        bar("write", 0.0)
-        t0 = time.perf_counter()
-        written, doc, fused = building.write_project(
-            plan.jobs, results, args.out, source=args.scan, display_source=str(args.scan),
-            preset=args.preset, params=params, cache_dir=cache, by=plan.by,
-            overwrite=True, clean=args.clean, per_scan=args.labels == "per-scan",
-            stations=plan.stations, failures=failures)
+        with building.dask_client(workers=max(1, min(args.workers, len(plan.jobs))),
+                                  scheduler=args.scheduler,
+                                  memory_limit=args.worker_memory) as client:
+            results, failures = building.run_scans(
+                plan.jobs, params=params, preset=args.preset, cache_dir=cache,
+                client=client, resume=args.resume, progress=bar)
+            if failures and (not args.skip_failed or not results):
+                listed = "; ".join(f"scan {f.job.index} ({f.job.name!r}): {f.message}"
+                                   for f in failures[:3])
+                more = f" and {len(failures) - 3} more" if len(failures) > 3 else ""
+                kept = (f"; the results of the other {len(results)} are kept in --out: fix "
+                        "the input and run again with --resume, or pass --skip-failed to "
+                        "write the outputs without the failed scans") if results else ""
+                raise GlassError(f"{len(failures)} of {len(plan.jobs)} scans failed: "
+                                 f"{listed}{more}{kept}")
+            bar("write", 0.0)
+            t0 = time.perf_counter()
+            written, doc, fused = building.write_project(
+                plan.jobs, results, args.out, source=args.scan,
+                display_source=str(args.scan), preset=args.preset, params=params,
+                cache_dir=cache, by=plan.by, overwrite=True, clean=args.clean,
+                per_scan=args.labels == "per-scan", stations=plan.stations,
+                failures=failures, client=client, progress=bar)
         t_write = time.perf_counter() - t0
     finally:
         bar.close()

@@ -12,9 +12,10 @@ scan
 registry
     File suffix -> reader; :data:`SCAN_SUFFIXES` is its list.
 las
-    LAS/LAZ reader, :func:`write_las`, :func:`write_labelled_las`, :func:`write_las_parts`
-    (a project's scans into one file), :func:`stations_of` (which station each point
-    of a registered file came from).
+    LAS/LAZ reader, :func:`write_las`, :func:`write_labelled_las`,
+    :func:`las_part_records` and :func:`start_las_from_parts` (a project's scans into
+    one file, each scan's records written in place), :func:`stations_of` (which
+    station each point of a registered file came from).
 e57
     E57 reader (pye57); :func:`e57_scans` lists a file's scans and poses.
 ply
@@ -27,7 +28,7 @@ sidecar
     :func:`read_sidecar_scanner` (``<stem>.scanner.txt``), :func:`read_stations_file`
     (a CSV of station positions ``id,x,y,z``).
 atomic
-    :func:`atomic_path` (write to a temporary name, then rename).
+    :func:`atomic_path` (write to a temporary name, then rename), :func:`write_at`.
 
 A new format is a module with a reader ``read_x(path) -> Scan`` and one
 :func:`~glasscore.io.registry.register` line below.
@@ -42,11 +43,11 @@ Examples
 """
 
 from glasscore.io import e57, las, pcd, ply, text
-from glasscore.io.atomic import atomic_path
+from glasscore.io.atomic import atomic_path, write_at
 from glasscore.io.e57 import E57ScanInfo, e57_scans
-from glasscore.io.las import stations_of, write_labelled_las, write_las, write_las_parts
+from glasscore.io.las import stations_of, write_labelled_las, write_las
 from glasscore.io.pcd import lzf_decompress
-from glasscore.io.ply import read_ply_properties, write_ply, write_ply_parts
+from glasscore.io.ply import read_ply_properties, write_ply
 from glasscore.io.registry import register, scan_suffixes
 from glasscore.io.scan import LasSource, LasStations, Scan, read_scan, unit_intensity
 from glasscore.io.sidecar import read_sidecar_scanner, read_stations_file
@@ -75,9 +76,8 @@ __all__ = [
     "read_stations_file",
     "stations_of",
     "unit_intensity",
+    "write_at",
     "write_labelled_las",
     "write_las",
-    "write_las_parts",
     "write_ply",
-    "write_ply_parts",
 ]

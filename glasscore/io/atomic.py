@@ -1,6 +1,7 @@
 """Atomic writes: :func:`atomic_path` yields a temporary name in the target's folder and
 renames it to the target only when the ``with`` block succeeds, so a reader never sees a
 half-written file. The file gets the permissions the umask gives a new file.
+:func:`write_at` fills a part of a file sized beforehand (several writers, one file).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 
 @contextmanager
@@ -28,3 +30,11 @@ def atomic_path(final: Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def write_at(path: Path, offset: int, data: Any, /) -> None:
+    """Write ``data`` (an array's raw bytes) into the existing file ``path`` at byte
+    ``offset``, leaving the rest of the file as it is."""
+    with open(path, "r+b") as fh:
+        fh.seek(offset)
+        data.tofile(fh)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -108,45 +108,46 @@ def _header_for(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     return header
 
 
-#: One part of a cloud written by :func:`write_las_parts`: points (M, 3), intensity (M,)
-#: in 0..1 or None, extra dimensions of shape (M,), and the part's point_source_id.
-LasPart = tuple[NDArray[np.float64], "NDArray[np.floating[Any]] | None",
-                Mapping[str, NDArray[Any]], int]
+def las_part_header(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+                    extra: Mapping[str, np.dtype[Any]], /) -> Any:
+    """The header of a file written from parts (:func:`las_part_records`,
+    :func:`start_las_from_parts`): LAS 1.4, point format 1, scales and offsets fixed by
+    ``bounds`` (as :func:`write_las` chooses them), the extra dimensions ``extra``. The
+    same bounds and extra give the same header in every process."""
+    return _header_for(bounds, extra)
 
 
-def write_las_parts(path: str | os.PathLike[str], parts: Iterable[LasPart], /, *,
-                    bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
-                    extra: Mapping[str, np.dtype[Any]]) -> None:
-    """Write a cloud part by part (one part per scan of a project) to LAS or LAZ, atomically.
-
-    Each part's points get its ``point_source_id`` (the LAS field for the scan a point
-    came from). ``bounds`` (lowest and highest corner of all parts) fix the offsets and
-    scales before the first part is written; ``extra`` names the extra dimensions and
-    their types, which every part gives. Only one part (in chunks of :data:`LAS_CHUNK`)
-    is held at a time.
-    """
+def las_part_records(header: Any, pts: NDArray[np.float64],
+                     intensity: NDArray[np.floating[Any]] | None,
+                     values: Mapping[str, NDArray[Any]], source_id: int, /) -> NDArray[Any]:
+    """One part's point records for ``header`` (a structured array, its raw bytes): what a
+    worker writes so that the client only concatenates."""
     import laspy
 
-    header = _header_for(bounds, extra)
-    with atomic_path(Path(path)) as tmp, laspy.open(
-            tmp, mode="w", header=header,
-            do_compress=Path(path).suffix.lower() == ".laz") as writer:
-        for pts, intensity, values, source_id in parts:
-            for start in range(0, pts.shape[0], LAS_CHUNK):
-                stop = min(start + LAS_CHUNK, pts.shape[0])
-                block = np.asarray(pts[start:stop], dtype=np.float64)
-                rec = laspy.ScaleAwarePointRecord.zeros(len(block), header=header)
-                rec.x = block[:, 0]
-                rec.y = block[:, 1]
-                rec.z = block[:, 2]
-                rec.point_source_id = np.full(len(block), source_id, dtype=np.uint16)
-                if intensity is not None:
-                    rec.intensity = np.clip(np.asarray(intensity[start:stop]) * 65535.0,
-                                            0, 65535).astype(np.uint16)
-                for name in extra:
-                    rec[name] = values[name][start:stop]
-                if len(rec):
-                    writer.write_points(rec)
+    rec = laspy.ScaleAwarePointRecord.zeros(pts.shape[0], header=header)
+    rec.x, rec.y, rec.z = pts[:, 0], pts[:, 1], pts[:, 2]
+    rec.point_source_id = np.full(pts.shape[0], source_id, dtype=np.uint16)
+    if intensity is not None:
+        rec.intensity = np.clip(np.asarray(intensity) * 65535.0, 0, 65535).astype(np.uint16)
+    for name in header.point_format.extra_dimension_names:
+        rec[name] = values[name]
+    return np.asarray(rec.array)
+
+
+def start_las_from_parts(path: str | os.PathLike[str], header: Any, n_points: int,
+                         bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+                         /) -> int:
+    """Write the header of a LAS file of ``n_points`` records that parts fill in place
+    (:func:`las_part_records`, :func:`glasscore.io.write_at`), and size the file for
+    them. Returns the byte offset of the first record."""
+    header.point_count = n_points
+    if bounds is not None:
+        header.mins, header.maxs = bounds[0], bounds[1]
+    with open(path, "wb") as fh:
+        header.write_to(fh)
+        offset = fh.tell()
+        fh.truncate(offset + n_points * header.point_format.size)
+    return offset
 
 
 #: A gap in GPS time longer than this between two points of one LAS file starts a new

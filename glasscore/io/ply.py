@@ -12,7 +12,7 @@ own dtype. :func:`write_ply` writes points of shape (N, 3) as double and scalars
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -164,35 +164,41 @@ def write_ply(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
             np.savetxt(fh, arr, fmt=fmts)
 
 
-def write_ply_parts(path: str | os.PathLike[str],
-                    parts: Iterable[tuple[NDArray[np.floating[Any]], Mapping[str, NDArray[Any]]]],
-                    /, *, n_points: int, scalars: Mapping[str, np.dtype[Any]]) -> None:
-    """Write a binary PLY part by part (one part per scan of a project), atomically: the
-    header declares ``n_points`` vertices with the ``scalar_<name>`` properties
-    ``scalars``; each part gives points (M, 3) and those scalars, and only one part is
-    held at a time.
-
-    Raises
-    ------
-    ValueError
-        If the parts do not add up to ``n_points``.
-    """
+def _part_fields(scalars: Mapping[str, np.dtype[Any]]) -> list[tuple[str, np.dtype[Any]]]:
     fields: list[tuple[str, np.dtype[Any]]] = [("x", np.dtype("<f8")), ("y", np.dtype("<f8")),
                                                ("z", np.dtype("<f8"))]
-    fields += [(f"scalar_{name}", np.dtype(dt).newbyteorder("<")) for name, dt in scalars.items()]
+    return fields + [(f"scalar_{name}", np.dtype(dt).newbyteorder("<"))
+                     for name, dt in scalars.items()]
+
+
+def ply_part_records(pts: NDArray[np.floating[Any]], values: Mapping[str, NDArray[Any]],
+                     scalars: Mapping[str, np.dtype[Any]], /) -> NDArray[Any]:
+    """One part's binary PLY vertices (a structured array, its raw bytes), for
+    :func:`start_ply_from_parts`."""
+    arr = np.empty(pts.shape[0], dtype=np.dtype(_part_fields(scalars)))
+    arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+    for name in scalars:
+        arr[f"scalar_{name}"] = values[name]
+    return arr
+
+
+def start_ply_from_parts(path: str | os.PathLike[str], /, *, n_points: int,
+                         scalars: Mapping[str, np.dtype[Any]]) -> int:
+    """Write the header of a binary PLY of ``n_points`` vertices that parts fill in place
+    (:func:`ply_part_records`, :func:`glasscore.io.write_at`), and size the file for
+    them. Returns the byte offset of the first vertex."""
+    fields = _part_fields(scalars)
     header = ["ply", "format binary_little_endian 1.0", "comment written by glasscore",
               f"element vertex {n_points}"]
     header += [f"property {_NP_TO_PLY[dt.str.lstrip('<|')]} {name}" for name, dt in fields]
     header.append("end_header")
-    written = 0
-    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as fh:
-        fh.write(("\n".join(header) + "\n").encode("ascii"))
-        for pts, values in parts:
-            arr = np.empty(pts.shape[0], dtype=np.dtype(fields))
-            arr["x"], arr["y"], arr["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
-            for name in scalars:
-                arr[f"scalar_{name}"] = values[name]
-            fh.write(arr.tobytes())
-            written += arr.shape[0]
-        if written != n_points:
-            raise ValueError(f"PLY parts hold {written} points, the header {n_points}")
+    text = ("\n".join(header) + "\n").encode("ascii")
+    with open(path, "wb") as fh:
+        fh.write(text)
+        fh.truncate(len(text) + n_points * np.dtype(fields).itemsize)
+    return len(text)
+
+
+def ply_record_size(scalars: Mapping[str, np.dtype[Any]], /) -> int:
+    """Bytes per vertex of :func:`ply_part_records`."""
+    return int(np.dtype(_part_fields(scalars)).itemsize)
