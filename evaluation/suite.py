@@ -354,8 +354,11 @@ def _project_of(d: Path, scan_path: Path) -> tuple[Path | None, Path | None]:
     if not isinstance(sim, dict) or not sim.get("stations"):
         return None, None
     stem = scan_path.stem
-    if sim.get("detect_input", "e57") == "e57":
+    given = sim.get("detect_input", "e57")
+    if given == "e57":
         return d / f"{stem}.e57", None
+    if given == "las-estimated":  # no positions: each station's is estimated
+        return scan_path, None
     return scan_path, d / f"{stem}.stations.csv"
 
 

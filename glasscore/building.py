@@ -78,15 +78,16 @@ class ScanJob:
     file) or a station of a LAS/LAZ (``kind="station"``, ``index`` its station id).
 
     ``scanner`` is the position the detector uses (the E57 pose's translation or the
-    stations file's row); ``pose`` what the file says of the scan's pose, for
-    ``windows.json``; ``key`` the cache key.
+    stations file's row), or None where the file gives none: the task then estimates it
+    from the scan's points (:func:`glasscore.station.estimate_station`). ``pose`` is
+    what the file says of the scan's pose, for ``windows.json``; ``key`` the cache key.
     """
 
     index: int
     name: str
     source: Path
     kind: str
-    scanner: tuple[float, float, float]
+    scanner: tuple[float, float, float] | None
     n_points: int
     key: str
     pose: dict[str, list[float]] = field(default_factory=dict)
@@ -119,12 +120,13 @@ def file_digest(path: Path, /) -> str:
     return h.hexdigest()
 
 
-def _key(digest: str, kind: str, index: int, scanner: Sequence[float], preset: str,
+def _key(digest: str, kind: str, index: int, scanner: Sequence[float] | None, preset: str,
          params: Params) -> str:
     from glasscore import __version__
 
+    where = "estimated" if scanner is None else [round(float(v), 9) for v in scanner]
     text = json.dumps({"file": digest, "kind": kind, "index": index,
-                       "scanner": [round(float(v), 9) for v in scanner], "preset": preset,
+                       "scanner": where, "preset": preset,
                        "params": to_dict(params), "version": __version__}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -166,23 +168,17 @@ def _plan_e57(path: Path, *, preset: str, params: Params,
                                  f"{len(infos)} scan(s), valid indices 0..{len(infos) - 1}")
     if len(set(chosen)) != len(chosen):
         raise InputFileError("--scan-index names a scan twice")
-    no_pose = [infos[i] for i in chosen if infos[i].translation is None]
-    if no_pose:
-        names = ", ".join(f"{s.index} ({s.name!r})" for s in no_pose[:5])
-        raise ScannerPositionError(
-            f"scan(s) {names} of {path.name!r} have no pose, so their scanner position is "
-            "unknown: pick the posed scans with --scan-index, or run a scan alone with "
-            "--scan-index I --scanner X Y Z")
     digest = file_digest(path)
     jobs = []
     for i in chosen:
         info = infos[i]
-        t = info.translation
-        assert t is not None
+        t = info.translation  # None without a pose: the task estimates the position
+        pose: dict[str, list[float]] = {"rotation": list(info.rotation)}
+        if t is not None:
+            pose["translation"] = list(t)
         jobs.append(ScanJob(index=i, name=info.name, source=path.resolve(), kind="e57",
                             scanner=t, n_points=info.n_points,
-                            key=_key(digest, "e57", i, t, preset, params),
-                            pose={"translation": list(t), "rotation": list(info.rotation)}))
+                            key=_key(digest, "e57", i, t, preset, params), pose=pose))
     return Plan(jobs, "e57")
 
 
@@ -196,16 +192,18 @@ def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
     listed = ", ".join(str(s) for s in stations.stations[:8])
     if len(stations.stations) > 8:
         listed += ", ..."
-    if stations_file is None:
-        raise ScannerPositionError(
-            f"{path.name!r} holds {len(stations.stations)} stations, told apart by {how}: "
-            f"{listed}; give each one's position with --stations FILE (CSV rows id,x,y,z)")
-    positions = read_stations_file(stations_file)
-    missing = [s for s in stations.stations if s not in positions]
-    if missing:
-        raise ScannerPositionError(
-            f"{stations_file.name!r} gives no position for station(s) "
-            f"{', '.join(str(s) for s in missing[:8])} of {path.name!r} (told apart by {how})")
+    positions: dict[int, NDArray[np.float64]] = {}
+    if stations_file is not None:
+        positions = read_stations_file(stations_file)
+        missing = [s for s in stations.stations if s not in positions]
+        if missing:
+            raise ScannerPositionError(
+                f"{stations_file.name!r} gives no position for station(s) "
+                f"{', '.join(str(s) for s in missing[:8])} of {path.name!r} (told apart "
+                f"by {how}: {listed})")
+    else:
+        log.info("%s holds %d stations (%s) and no stations file: each position is "
+                 "estimated from its points", path.name, len(stations.stations), how)
     digest = file_digest(path)
     order = np.argsort(stations.ids, kind="stable")
     counts = np.bincount(np.searchsorted(np.asarray(stations.stations), stations.ids),
@@ -213,14 +211,16 @@ def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
     bounds = np.concatenate([[0], np.cumsum(counts)])
     jobs = []
     for k, sid in enumerate(stations.stations):
-        pos = tuple(float(v) for v in positions[sid])
+        pos: tuple[float, float, float] | None = None
+        if sid in positions:
+            v = positions[sid]
+            pos = (float(v[0]), float(v[1]), float(v[2]))
         key = _key(digest, "station", sid, pos, preset, params)
         rows = order[bounds[k]:bounds[k + 1]]
         _write_station(cache_dir / "stations" / key, scan, rows)
         jobs.append(ScanJob(index=sid, name=f"station {sid}", source=path.resolve(),
-                            kind="station", scanner=(pos[0], pos[1], pos[2]),
-                            n_points=int(rows.size), key=key,
-                            pose={"translation": list(pos)}))
+                            kind="station", scanner=pos, n_points=int(rows.size), key=key,
+                            pose={} if pos is None else {"translation": list(pos)}))
         if progress is not None:
             progress("split", (k + 1) / len(stations.stations))
     return Plan(jobs, stations.by, stations)
@@ -259,7 +259,8 @@ def load_job_scan(job: ScanJob, cache_dir: Path, /) -> Scan:
         return np.load(f) if f.is_file() else None
 
     return Scan(points=np.load(folder / "xyz.npy"), intensity=opt("intensity.npy"),
-                scanner=np.asarray(job.scanner), source=job.source,
+                scanner=None if job.scanner is None else np.asarray(job.scanner),
+                source=job.source,
                 return_number=opt("return_number.npy"))
 
 
@@ -284,7 +285,16 @@ def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> d
     cache = Path(cache_dir)
     scan = load_job_scan(job, cache)
     t_read = time.perf_counter() - t0
-    result = detect(scan.points, scanner=np.asarray(job.scanner), params=params,
+    if job.scanner is not None:
+        scanner = np.asarray(job.scanner, dtype=np.float64)
+        info: dict[str, Any] = {"source": "e57_pose" if job.kind == "e57" else "stations_file"}
+    else:
+        from glasscore.station import estimate_station
+
+        est = estimate_station(scan.points)
+        scanner = est.position
+        info = {"source": "estimated", "sigma_m": round(est.sigma_m, 4)}
+    result = detect(scan.points, scanner=scanner, params=params,
                     intensity=scan.intensity, return_number=scan.return_number)
     doc = result.to_json(source=str(job.source), preset=preset, params=to_dict(params))
     finite = scan.points[np.all(np.isfinite(scan.points), axis=1)]
@@ -300,7 +310,7 @@ def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> d
                         else np.zeros(0, dtype=bool)))
         write_images(result, tmp / "images")
         doc["scan"] = {"index": job.index, "name": job.name, "pose": job.pose,
-                       "scanner": [float(v) for v in job.scanner],
+                       "scanner": [float(v) for v in scanner], "scanner_info": info,
                        "n_points": int(result.n_points), "windows": len(result.windows),
                        "seconds": round(time.perf_counter() - t0, 3),
                        "read_seconds": round(t_read, 3),
@@ -618,7 +628,8 @@ def ghost_flags(plan: Plan, cache_dir: Path, n_points: int, /) -> NDArray[np.boo
 
 
 def _scan_entry(scan: dict[str, Any], *, per_scan: bool, stem: str) -> dict[str, Any]:
-    keys = ("index", "name", "pose", "scanner", "n_points", "windows", "seconds")
+    keys = ("index", "name", "pose", "scanner", "scanner_info", "n_points", "windows",
+            "seconds")
     entry: dict[str, Any] = {k: scan[k] for k in keys if k in scan}
     if scan.get("resumed"):
         entry["resumed"] = True

@@ -172,7 +172,7 @@ def _run_detect(args: argparse.Namespace) -> int:
         if args.stations is not None:
             return _run_project(args, params, bar, t_all, scan=scan)
         if args.scanner is None and read_sidecar_scanner(scan.source) is None:
-            return _run_project(args, params, bar, t_all, scan=scan)  # asks for --stations
+            return _run_project(args, params, bar, t_all, scan=scan)  # positions estimated
         log.warning("%s holds %d stations (told apart by %s), but one position is given: "
                     "running it as one scan; give --stations FILE to run each station "
                     "from its own position", args.scan.name, n, scan.stations.by)

@@ -46,6 +46,8 @@ from .truth import regions_document
 #: merged LAS's GPS time (moving and levelling the tripod), and a station's duration.
 STATION_PAUSE_S = 300.0
 STATION_SCAN_S = 120.0
+#: What a suite may run detection on (``detect_input``).
+DETECT_INPUTS = ("e57", "las", "las-estimated")
 
 
 def station_yaw_deg(k: int, /) -> float:
@@ -73,11 +75,13 @@ def write_building_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
         As for :func:`~.folder.write_scene_folder`; station ``k`` uses noise seed
         ``seed + k``.
     detect_input : str
-        ``"e57"`` or ``"las"``: which of the two a suite runs detection on (recorded in
-        ``scene.json`` as ``simulation.detect_input``).
+        What a suite runs detection on (recorded in ``scene.json`` as
+        ``simulation.detect_input``): ``"e57"``, ``"las"`` (with the stations file) or
+        ``"las-estimated"`` (the LAS alone: every station's position estimated).
     """
-    if detect_input not in ("e57", "las"):
-        raise ParameterError(f"detect_input must be 'e57' or 'las', got {detect_input!r}")
+    if detect_input not in DETECT_INPUTS:
+        raise ParameterError(f"detect_input must be one of {', '.join(DETECT_INPUTS)}, "
+                             f"got {detect_input!r}")
     own = scene.all_stations()
     if stations is None:
         local = own

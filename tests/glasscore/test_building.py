@@ -198,6 +198,25 @@ def test_las_with_stations_gives_the_e57_windows(e57_run: Path, survey: Path,
 
 
 @pytest.mark.slow
+def test_las_without_positions_estimates_each_station(e57_run: Path, survey: Path,
+                                                      tmp_path: Path):
+    out = tmp_path / "nopos"
+    proc = _glasscore("detect", survey / "office.las", "--out", out, "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "windows.json").read_text())
+    sim = json.loads((survey / "scene.json").read_text())["simulation"]
+    for entry, st in zip(doc["scans"], sim["stations"], strict=True):
+        assert entry["scanner_info"]["source"] == "estimated"
+        assert np.linalg.norm(np.asarray(entry["scanner"]) - st["world"]) < 0.1
+    a = json.loads((e57_run / "windows.json").read_text())["windows"]
+    assert len(doc["windows"]) == len(a)
+    for wa in a:
+        d = min(np.linalg.norm(np.asarray(wa["center"]) - np.asarray(wb["center"]))
+                for wb in doc["windows"])
+        assert d < 0.1
+
+
+@pytest.mark.slow
 def test_resume_reuses_the_scans(e57_run: Path, survey: Path, tmp_path: Path):
     out = tmp_path / "again"
     import shutil
@@ -239,7 +258,7 @@ def test_a_failing_station_is_named_and_the_others_kept(survey: Path, tmp_path: 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("args, message", [
-    (["office.las"], "--stations FILE"),
+    (["office.las", "--stations", "missing.csv"], "does not exist"),
     (["office.e57", "--scan-index", "5"], "out of range"),
     (["office.e57", "--scanner", "0", "0", "0"], "--scan-index I"),
 ])

@@ -1,0 +1,121 @@
+"""The scanner position of one station's points, for clouds that lost it.
+
+Input: one station's points (N, 3), metres (a registered LAS's points of one
+``point_source_id``, say). Output: a :class:`StationEstimate`, the position in the
+points' frame with its uncertainty.
+
+A terrestrial scanner samples directions on a regular angular grid (steps ``da`` in
+azimuth and ``de`` in elevation). A surface at range ``r`` whose normal makes the angle
+``t`` with the ray therefore carries
+
+    density = cos(t) / (r^2 * da * de)        points per square metre,
+
+the geometry of angular sampling that every TLS point-density model starts from (e.g.
+Lichti, Gordon and Tipdecho 2005, "Error models and propagation in directly
+georeferenced terrestrial laser scanner networks", J. Surv. Eng. 131(4); Soudarissanane
+et al. 2011, "Scanning geometry: influencing factor on the quality of terrestrial laser
+scanning points", ISPRS J. 66(4)). Only from the true position does
+``log density + 2 log r - log cos t`` come out the same for every point, so the
+position is found by robust least squares over it (``scipy.optimize.least_squares``,
+soft-L1 loss for edges, glass and mixed pixels), from the points' centroid, then again
+over the points that face the first fit's position (``FIT_COS``). Each point's
+density and normal come from its ``K`` nearest neighbours in a random sample of
+``SAMPLE`` points (a random sample keeps density ratios), on planar neighbourhoods only.
+
+The uncertainty ``sigma_m`` is the square root of the trace of the position's
+covariance from the solution's Jacobian, scaled by the robust spread of the residuals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from glasscore.checks import as_points
+from glasscore.errors import ScannerPositionError
+
+#: Points the estimate uses (a random sample), and neighbours per density.
+SAMPLE = 150_000
+K = 20
+#: A neighbourhood is planar when its smallest eigenvalue is below this share of the sum.
+PLANAR = 0.02
+#: No estimate where the residuals' robust spread (log density) is beyond this, or the
+#: uncertainty beyond ``MAX_SIGMA_M``: the points are no single station.
+MAX_SPREAD = 1.0
+MAX_SIGMA_M = 0.25
+#: Cosines below this (grazing rays) are clipped in the model; the second fit keeps only
+#: points seen at no more than about 70 degrees of incidence from the first fit's
+#: position, where a neighbourhood's spacing is least stretched.
+MIN_COS = 0.05
+FIT_COS = 0.34
+
+
+@dataclass(frozen=True)
+class StationEstimate:
+    """The estimated position, its uncertainty and the residuals' robust spread."""
+
+    position: NDArray[np.float64]
+    sigma_m: float
+    spread: float
+
+
+def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> StationEstimate:
+    """The scanner position of one station's points; see the module docstring.
+
+    Raises
+    ------
+    ScannerPositionError
+        Too few points, or no position that explains the density as one station's.
+    """
+    from scipy.optimize import least_squares
+    from scipy.spatial import cKDTree
+
+    pts = as_points(points)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 1000:
+        raise ScannerPositionError(f"{len(pts)} points are too few to estimate the "
+                                   "scanner position (at least 1000)")
+    rng = np.random.default_rng(seed)
+    if len(pts) > SAMPLE:
+        pts = pts[rng.choice(len(pts), size=SAMPLE, replace=False)]
+    dist, idx = cKDTree(pts).query(pts, k=K + 1)
+    nb = pts[idx]
+    centred = nb - nb.mean(axis=1, keepdims=True)
+    evals, evecs = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+    planar = (evals[:, 0] / np.maximum(evals.sum(axis=1), 1e-18) < PLANAR) & (dist[:, -1] > 0)
+    p, normal = pts[planar], evecs[planar, :, 0]
+    log_density = np.log(K / (np.pi * dist[planar, -1] ** 2))
+
+    def cosines(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        rel = p - x[:3]
+        r = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+        return r, np.abs(np.einsum("ij,ij->i", rel, normal)) / np.maximum(r, 1e-9)
+
+    use = np.ones(len(p), dtype=bool)
+
+    def residuals(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        r, cos = cosines(x)
+        return np.asarray((log_density - (x[3] - 2.0 * np.log(np.maximum(r, 1e-3))
+                                          + np.log(np.maximum(cos, MIN_COS))))[use])
+
+    x0 = np.r_[p.mean(axis=0), 0.0]
+    x0[3] = float(np.median(residuals(x0)))
+    sol = least_squares(residuals, x0, loss="soft_l1", f_scale=0.3)
+    use = cosines(sol.x)[1] >= FIT_COS
+    if np.count_nonzero(use) >= 1000:
+        sol = least_squares(residuals, sol.x, loss="soft_l1", f_scale=0.3)
+    res = sol.fun
+    spread = float(1.4826 * np.median(np.abs(res - np.median(res))))
+    try:
+        cov = np.linalg.inv(sol.jac.T @ sol.jac) * spread ** 2
+        sigma = float(np.sqrt(max(np.trace(cov[:3, :3]), 0.0)))
+    except np.linalg.LinAlgError:
+        sigma = float("inf")
+    if not np.isfinite(sigma) or spread > MAX_SPREAD or sigma > MAX_SIGMA_M:
+        raise ScannerPositionError(
+            f"the points do not show where they were scanned from (density spread "
+            f"{spread:.2f}, position uncertainty {sigma:.2f} m)")
+    return StationEstimate(position=np.asarray(sol.x[:3], dtype=np.float64), sigma_m=sigma,
+                           spread=spread)
