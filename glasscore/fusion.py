@@ -103,11 +103,21 @@ def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[Fu
             i = parent[i]
         return i
 
-    for i, (si, wi) in enumerate(views):
-        for j in range(i + 1, len(views)):
-            sj, wj = views[j]
-            if si != sj and same_pane(wi, wj):
-                parent[find(j)] = find(i)
+    # Only views whose centres are closer than the largest diagonal can overlap: a
+    # k-d tree gives those pairs (a building of hundreds of stations has thousands of
+    # views, and all pairs would be millions).
+    if len(views) > 1:
+        from scipy.spatial import cKDTree
+
+        centres = np.array([w.center for _, w in views])
+        reach = max(float(np.hypot(w.width_m, w.height_m)) for _, w in views)
+        pairs = sorted(cKDTree(centres).query_pairs(reach + MAX_PLANE_OFFSET_M))
+    else:
+        pairs = []
+    for i, j in pairs:
+        (si, wi), (sj, wj) = views[i], views[j]
+        if si != sj and same_pane(wi, wj):
+            parent[find(j)] = find(i)
     groups: dict[int, list[int]] = {}
     for i in range(len(views)):
         groups.setdefault(find(i), []).append(i)
