@@ -7,7 +7,7 @@
                             [--pattern tls|ring64]
                             [--frames N] [--scene-file FILE.json] [--origin X Y Z]
                             [--rotation-deg A] [--name STEM] [--set physics_key=value ...]
-                            [--overwrite]
+                            [--stations N] [--overwrite]
 
 ``LAYOUT`` is ``office``, ``hall``, ``corridor``, ``mirror_room``, ``glass_corridor``,
 ``storefront`` or ``apartment``;
@@ -33,6 +33,7 @@ from typing import Any, NoReturn
 
 from glasscore.errors import GlassError, ParameterError
 
+from .building import write_building_folder
 from .folder import write_scene_folder
 from .model import load_scene_json
 from .physics import PHYSICS_PRESETS, PhysicsParams, physics_preset
@@ -79,6 +80,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    metavar="KEY=VALUE",
                    help="override a setting of --physics, e.g. returns=strongest or "
                    "duplicate_fraction=0.5 (see glasscore.evaluation.simulate.physics)")
+    p.add_argument("--stations", type=int, metavar="N",
+                   help="a survey of several stations: scan from the layout's first N "
+                   "stations (apartment 3, office 2, others 1) and write DIR/<name>.e57 "
+                   "(posed scans), DIR/<name>.las (registered, point_source_id = station) "
+                   "and DIR/<name>.stations.csv, with the truth over all stations")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a non-empty --out folder")
 
@@ -149,9 +155,17 @@ def run_simulate(args: argparse.Namespace) -> int:
         if sys.stderr.isatty():
             progress, done = _progress_printer(scene.name)
         name = args.physics if not args.physics_set else "custom"
-        result = write_scene_folder(scene, args.out, pattern=pattern,
-                                    physics=name if name != "custom" else physics,
-                                    seed=args.seed, overwrite=args.overwrite, progress=progress)
+        if args.stations is not None:
+            result = write_building_folder(scene, args.out, stations=args.stations,
+                                           pattern=pattern,
+                                           physics=name if name != "custom" else physics,
+                                           seed=args.seed, overwrite=args.overwrite,
+                                           progress=progress)
+        else:
+            result = write_scene_folder(scene, args.out, pattern=pattern,
+                                        physics=name if name != "custom" else physics,
+                                        seed=args.seed, overwrite=args.overwrite,
+                                        progress=progress)
     except GlassError as exc:
         if done is not None:
             done()

@@ -269,3 +269,26 @@ def test_project_errors(survey: Path, tmp_path: Path, args: list[str], message: 
     assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
     assert message in proc.stderr
     assert not out.exists() or not any(p for p in out.iterdir() if not p.name.startswith("."))
+
+
+def test_simulate_cli_writes_a_survey(tmp_path: Path):
+    out = tmp_path / "s"
+    proc = subprocess.run([sys.executable, "-m", "glasscore.evaluation.simulate", "office",
+                           "--stations", "2", "--step", "1.0", "--physics", "real-glass-tls",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = (out / "office.stations.csv").read_text().split()
+    assert rows[0] == "id,x,y,z" and len(rows) == 3
+    sim = json.loads((out / "scene.json").read_text())["simulation"]
+    las = laspy.read(out / "office.las")
+    assert np.bincount(np.asarray(las.point_source_id)).tolist() == [
+        s["n_points"] for s in sim["stations"]]
+    import pye57
+
+    e57 = pye57.E57(str(out / "office.e57"))
+    assert e57.scan_count == 2
+    assert np.allclose(e57.get_header(1).translation, sim["stations"][1]["world"])
+    proc = subprocess.run([sys.executable, "-m", "glasscore.evaluation.simulate", "office",
+                           "--stations", "5", "--out", str(tmp_path / "t")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "has 2 station(s)" in proc.stderr
