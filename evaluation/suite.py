@@ -176,6 +176,15 @@ def _simulator() -> Callable[..., Any]:
         scene = sim.build_scene(spec.layout, seed=spec.seed, origin=spec.origin,
                                 rotation_deg=spec.rotation_deg or 0.0, name=spec.name)
         options = dict(spec.options)
+        if "mobile" in options:  # a mobile run along a path (simulate.building)
+            path = options.pop("mobile")
+            options.pop("input", None)
+            options.pop("pattern", None)  # a mobile run is the 64-ring lidar's
+            sim.write_mobile_folder(scene, out_dir, start=_path_point(scene, path["start"]),
+                                    end=_path_point(scene, path["end"]),
+                                    step_deg=spec.step_deg, seed=spec.seed, overwrite=True,
+                                    progress=progress, **options)
+            return
         if "stations" in options:  # a survey of several stations (simulate.building)
             sim.write_building_folder(scene, out_dir, step_deg=spec.step_deg, seed=spec.seed,
                                       overwrite=True, progress=progress,
@@ -186,6 +195,20 @@ def _simulator() -> Callable[..., Any]:
                                overwrite=True, progress=progress, **options)
 
     return simulate
+
+
+def _path_point(scene: Any, where: Any) -> tuple[float, float, float]:
+    """A mobile path's end: ``[x, y, z]`` (local frame), ``"scanner"`` or
+    ``"station N"`` (the layout's N-th station, 0 = the scanner)."""
+    if isinstance(where, str):
+        name, _, num = where.partition(" ")
+        stations = scene.all_stations()
+        k = 0 if name == "scanner" else int(num) if name == "station" and num.isdigit() else -1
+        if not 0 <= k < len(stations):
+            raise SuiteError(f"mobile path point {where!r}: expected [x, y, z], 'scanner' "
+                             f"or 'station N' with N < {len(stations)}")
+        return tuple(float(v) for v in stations[k])  # type: ignore[return-value]
+    return (float(where[0]), float(where[1]), float(where[2]))
 
 
 def regenerate_scenes(specs: Sequence[SceneSpec], scenes_dir: str | Path, /, *,
@@ -256,6 +279,12 @@ def _options_match(sim: Mapping[str, Any], options: Mapping[str, Any]) -> bool:
     the physics preset and the scan pattern are compared (``scene.json`` records them);
     a spec with any other option is simulated again every time."""
     options = dict(options)
+    if "mobile" in options:  # a mobile run: the path is in the name's scene.json
+        options.pop("mobile")
+        options.pop("input", None)
+        options.pop("pattern", None)
+        if "mobile" not in sim:
+            return False
     stations = options.pop("stations", None)
     detect_input = options.pop("input", None)
     if stations is not None or "stations" in sim:
@@ -343,6 +372,7 @@ class LoadedScene:
     #: or its LAS with ``stations``), see :mod:`glasscore.building`; None for one scan.
     project: Path | None = None
     stations: Path | None = None
+    trajectory: Path | None = None
 
 
 def _project_of(d: Path, scan_path: Path) -> tuple[Path | None, Path | None]:
@@ -351,9 +381,11 @@ def _project_of(d: Path, scan_path: Path) -> tuple[Path | None, Path | None]:
         sim = json.loads((d / "scene.json").read_text(encoding="utf-8")).get("simulation")
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
         return None, None
-    if not isinstance(sim, dict) or not sim.get("stations"):
+    if not isinstance(sim, dict) or not (sim.get("stations") or sim.get("mobile")):
         return None, None
     stem = scan_path.stem
+    if sim.get("mobile"):
+        return scan_path, d / f"{stem}.trajectory.csv"
     given = sim.get("detect_input", "e57")
     if given == "e57":
         return d / f"{stem}.e57", None
@@ -374,10 +406,12 @@ def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> Loade
     tree = cKDTree(scan.points)
     truth = load_truth(d / "truth", scan.points, scanner=scanner, tolerance_m=tolerance_m,
                        scene=d.name, tree=tree)
-    project, stations = _project_of(d, scan_path)
+    project, side = _project_of(d, scan_path)
+    mobile = side is not None and side.name.endswith(".trajectory.csv")
     return LoadedScene(name=d.name, folder=d, scan=scan, scanner=scanner, truth=truth,
                        point_kind=_point_kind(d, len(scan.points)), project=project,
-                       stations=stations)
+                       stations=None if mobile else side,
+                       trajectory=side if mobile else None)
 
 
 def _point_kind(d: Path, n_points: int) -> NDArray[np.uint8] | None:
@@ -439,8 +473,13 @@ def _detect_project(scene: LoadedScene, out: Path, *, preset: str, params: Any,
     assert scene.project is not None
     cache = (out / building.CACHE_DIR).resolve()
     las = scene.project.suffix.lower() != ".e57"
-    plan = building.plan_scans(scene.project, preset=preset, params=params, cache_dir=cache,
-                               stations_file=scene.stations, scan=scene.scan if las else None)
+    if scene.trajectory is not None:
+        plan = building.plan_trajectory(scene.project, scene.scan, scene.trajectory,
+                                        preset=preset, params=params, cache_dir=cache)
+    else:
+        plan = building.plan_scans(scene.project, preset=preset, params=params,
+                                   cache_dir=cache, stations_file=scene.stations,
+                                   scan=scene.scan if las else None)
     with building.dask_client(workers=2, scheduler=None) as client:
         results, failures = building.run_scans(plan.jobs, params=params, preset=preset,
                                                cache_dir=cache, client=client,

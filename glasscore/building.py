@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import GlassError, InputFileError, OutputError, ScannerPositionError
-from glasscore.fusion import FusedWindow, fuse_windows
+from glasscore.fusion import FusedWindow, drop_transient, fuse_windows
 from glasscore.geometry import Rectangle, in_rectangle_slab
 from glasscore.io import (
     LasStations,
@@ -184,16 +184,17 @@ def _plan_e57(path: Path, *, preset: str, params: Params,
 
 def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
               cache_dir: Path, stations_file: Path | None,
-              progress: Progress | None) -> Plan:
-    stations = scan.stations
+              progress: Progress | None, stations: LasStations | None = None,
+              positions: dict[int, NDArray[np.float64]] | None = None) -> Plan:
+    stations = stations if stations is not None else scan.stations
     assert stations is not None and stations.ids is not None
-    how = ("point_source_id" if stations.by == "point_source_id"
-           else "gaps in GPS time (numbered 0.. in the order of time)")
+    how = {"point_source_id": "point_source_id",
+           "gps_time": "gaps in GPS time (numbered 0.. in the order of time)",
+           "trajectory": "time slices of a mobile run"}[stations.by]
     listed = ", ".join(str(s) for s in stations.stations[:8])
     if len(stations.stations) > 8:
         listed += ", ..."
-    positions: dict[int, NDArray[np.float64]] = {}
-    if stations_file is not None:
+    if positions is None and stations_file is not None:
         positions = read_stations_file(stations_file)
         missing = [s for s in stations.stations if s not in positions]
         if missing:
@@ -201,7 +202,8 @@ def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
                 f"{stations_file.name!r} gives no position for station(s) "
                 f"{', '.join(str(s) for s in missing[:8])} of {path.name!r} (told apart "
                 f"by {how}: {listed})")
-    else:
+    if not positions:
+        positions = {}
         log.info("%s holds %d stations (%s) and no stations file: each position is "
                  "estimated from its points", path.name, len(stations.stations), how)
     digest = file_digest(path)
@@ -218,12 +220,74 @@ def _plan_las(path: Path, scan: Scan, *, preset: str, params: Params,
         key = _key(digest, "station", sid, pos, preset, params)
         rows = order[bounds[k]:bounds[k + 1]]
         _write_station(cache_dir / "stations" / key, scan, rows)
-        jobs.append(ScanJob(index=sid, name=f"station {sid}", source=path.resolve(),
+        label = "slice" if stations.by == "trajectory" else "station"
+        jobs.append(ScanJob(index=sid, name=f"{label} {sid}", source=path.resolve(),
                             kind="station", scanner=pos, n_points=int(rows.size), key=key,
                             pose={} if pos is None else {"translation": list(pos)}))
         if progress is not None:
             progress("split", (k + 1) / len(stations.stations))
     return Plan(jobs, stations.by, stations)
+
+
+#: A mobile run's slice: the points of this many seconds are one "station", seen from the
+#: trajectory's position at the slice's middle. One revolution of a 10 Hz spinning lidar
+#: (the usual rate): a full turn of directions, during which a walking operator (1-1.5
+#: m/s) moves 0.10-0.15 m, the error this takes for the rays' origin.
+SLICE_S = 0.1
+#: A slice with fewer points joins its neighbour in time: too few for walls of its own.
+MIN_SLICE_POINTS = 2000
+
+
+def plan_trajectory(path: Path, scan: Scan, trajectory_file: Path, /, *, preset: str,
+                    params: Params, cache_dir: Path, slice_s: float = SLICE_S,
+                    progress: Progress | None = None) -> Plan:
+    """The jobs of a mobile run: the points cut into slices of ``slice_s`` seconds of GPS
+    time, each seen from the trajectory's position (linearly interpolated) at the
+    slice's middle time. See :data:`SLICE_S` for what that costs in accuracy.
+
+    Raises
+    ------
+    InputFileError
+        No GPS time, a bad trajectory file, or points outside the trajectory's time span.
+    """
+    from glasscore.io import read_trajectory_file
+    from glasscore.io.las import read_gps_time
+
+    if not slice_s > 0:
+        raise InputFileError(f"--slice-s must be positive, got {slice_s}")
+    t, xyz = read_trajectory_file(trajectory_file)
+    gps = read_gps_time(path)
+    if gps.shape[0] != scan.points.shape[0]:
+        raise InputFileError(f"{path.name!r} changed while it was read")
+    lo, hi = float(gps.min()), float(gps.max())
+    if lo < t[0] - slice_s or hi > t[-1] + slice_s:
+        raise InputFileError(
+            f"the points of {path.name!r} span GPS time {lo:.3f}..{hi:.3f} s, the "
+            f"trajectory {trajectory_file.name!r} only {t[0]:.3f}..{t[-1]:.3f} s: is it "
+            "the run's trajectory, in the same time base?")
+    ids = np.floor((gps - lo) / slice_s).astype(np.int64)
+    del gps
+    counts = np.bincount(ids)
+    kept_arr = np.flatnonzero(counts >= MIN_SLICE_POINTS)
+    if not kept_arr.size:
+        raise InputFileError(f"no {slice_s:g} s slice of {path.name!r} holds "
+                             f"{MIN_SLICE_POINTS} points")
+    if np.any((counts > 0) & (counts < MIN_SLICE_POINTS)):
+        # A slice too thin for walls joins the kept slice nearest in time.
+        k = np.clip(np.searchsorted(kept_arr, ids), 1, len(kept_arr) - 1) \
+            if len(kept_arr) > 1 else np.zeros(len(ids), dtype=np.int64)
+        if len(kept_arr) > 1:
+            left, right = kept_arr[k - 1], kept_arr[k]
+            ids = np.where(ids - left <= right - ids, left, right)
+        else:
+            ids = np.full(len(ids), kept_arr[0])
+    kept = [int(v) for v in kept_arr]
+    mid = lo + (np.asarray(kept, dtype=np.float64) + 0.5) * slice_s
+    pos = np.column_stack([np.interp(mid, t, xyz[:, k]) for k in range(3)])
+    stations = LasStations("trajectory", tuple(kept), ids)
+    return _plan_las(path, scan, preset=preset, params=params, cache_dir=cache_dir,
+                     stations_file=None, progress=progress, stations=stations,
+                     positions={sid: pos[k] for k, sid in enumerate(kept)})
 
 
 def _write_station(folder: Path, scan: Scan, rows: NDArray[np.intp]) -> None:
@@ -453,6 +517,9 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
     jobs = [j for j in jobs if j.index in results]
     per = [(j.index, [Window.from_json(w) for w in results[j.index]["windows"]]) for j in jobs]
     fused = fuse_windows(per)
+    if by == "trajectory":  # many slices of one run: drop what few of them saw
+        fused = drop_transient(fused, {j.index: np.asarray(results[j.index]["scan"]["scanner"])
+                                       for j in jobs})
     # Each scan's window ids -> the project's; its candidate ids -> unique ones.
     wid_lut: dict[int, NDArray[np.int32]] = {}
     for j in jobs:

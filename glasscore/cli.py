@@ -91,6 +91,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CSV 'id,x,y,z' of the station positions of a registered LAS/LAZ "
                         "of several stations (told apart by point_source_id, else by gaps "
                         "in GPS time)")
+    d.add_argument("--trajectory", type=Path, metavar="FILE",
+                   help="a mobile run: CSV 'time,x,y,z[,qx,qy,qz,qw]' of the sensor's path "
+                        "(GPS time of the LAS/LAZ points); the run is cut into --slice-s "
+                        "slices, each seen from the path's position at its middle")
+    d.add_argument("--slice-s", type=float, default=0.1, metavar="S",
+                   help="with --trajectory: seconds per slice (default 0.1, one turn of a "
+                        "10 Hz spinning lidar)")
     d.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="worker processes of the local Dask cluster for a file of several "
                         "scans (default: one per core)")
@@ -164,9 +171,17 @@ def _run_detect(args: argparse.Namespace) -> int:
         if indices and len(indices) > 1:
             raise ParameterError(f"--scan-index given {len(indices)} times, but "
                                  f"{args.scan.name!r} is no E57: it holds one scan")
+    if args.trajectory is not None and (args.stations is not None or args.scanner is not None):
+        raise ParameterError("--trajectory gives the sensor's positions: leave out "
+                             "--stations and --scanner")
+    if args.trajectory is not None and args.scan.suffix.lower() not in (".las", ".laz"):
+        raise ParameterError(f"--trajectory needs a LAS/LAZ with each point's GPS time, "
+                             f"got {args.scan.name!r}")
     bar("load", 0.0)
     scan = read_scan(args.scan, scan_index=indices[0] if indices else 0)
     t_load = time.perf_counter() - t0
+    if args.trajectory is not None:
+        return _run_project(args, params, bar, t_all, scan=scan)
     if scan.stations is not None:
         n = len(scan.stations.stations)
         if args.stations is not None:
@@ -202,9 +217,17 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
 
     cache = (args.out / building.CACHE_DIR).resolve()
     try:
-        plan = building.plan_scans(args.scan, preset=args.preset, params=params,
-                                   cache_dir=cache, scan_indices=args.scan_index,
-                                   stations_file=args.stations, scan=scan, progress=bar)
+        if args.trajectory is not None:
+            assert scan is not None
+            plan = building.plan_trajectory(args.scan, scan, args.trajectory,
+                                            preset=args.preset, params=params,
+                                            cache_dir=cache, slice_s=args.slice_s,
+                                            progress=bar)
+        else:
+            plan = building.plan_scans(args.scan, preset=args.preset, params=params,
+                                       cache_dir=cache, scan_indices=args.scan_index,
+                                       stations_file=args.stations, scan=scan,
+                                       progress=bar)
         del scan  # a LAS's stations are in the cache now: each task reads its own
         with building.dask_client(workers=max(1, min(args.workers, len(plan.jobs))),
                                   scheduler=args.scheduler,

@@ -13,8 +13,13 @@ Two windows of different scans are the same pane when
   union). Two stations cut one pane differently (an occluder in front of one of them, a
   grazing view from the other), so this is looser than the 0.5 of the evaluation.
 
-Windows of one scan are never joined: a station reports a pane once. Groups are the
-connected components of that relation (a union-find over the pairs).
+Windows of one scan are never joined: a station reports a pane once. Groups grow around
+seeds, not along chains: with many stations, views that span two panes (a mullion one
+station missed) would link every pane of a wall into one group. The seeds are the
+*typical* views: those that the most views of other scans agree with at IoU
+``AGREE_IOU`` (ties: the heavier first). In that order, each view joins the group whose
+seed it matches best (the relation above, with the seed) and that has no view of its
+scan yet, or else seeds a group of its own.
 
 A group's rectangle is refined from all its views: each edge (left, right, bottom, top
 in the plane of the heaviest view) is the weighted median of the views' edges, the weight
@@ -38,6 +43,8 @@ from glasscore.result import Window
 MAX_ANGLE_DEG = 10.0
 MAX_PLANE_OFFSET_M = 0.15
 MIN_IOU = 0.3
+#: Two views agree on a pane at this IoU: the evaluation's match.
+AGREE_IOU = 0.5
 
 
 @dataclass(frozen=True)
@@ -73,21 +80,27 @@ def _extent(w: Window, origin: NDArray[np.float64], u: NDArray[np.float64],
     return float(cu.min()), float(cu.max()), float(cv.min()), float(cv.max())
 
 
-def same_pane(a: Window, b: Window, /) -> bool:
-    """Whether two windows (of different scans) are views of one pane; see the module
-    docstring."""
+def pane_iou(a: Window, b: Window, /) -> float:
+    """The IoU of two windows' rectangles in ``a``'s plane, or 0 where their planes do
+    not agree (see the module docstring)."""
     if abs(float(a.normal @ b.normal)) < np.cos(np.radians(MAX_ANGLE_DEG)):
-        return False
+        return 0.0
     if (abs(float((b.center - a.center) @ a.normal)) > MAX_PLANE_OFFSET_M
             or abs(float((a.center - b.center) @ b.normal)) > MAX_PLANE_OFFSET_M):
-        return False
+        return 0.0
     u, v = _axes(a)
     ea, eb = _extent(a, a.center, u, v), _extent(b, a.center, u, v)
     iu = max(0.0, min(ea[1], eb[1]) - max(ea[0], eb[0]))
     iv = max(0.0, min(ea[3], eb[3]) - max(ea[2], eb[2]))
     inter = iu * iv
     union = (ea[1] - ea[0]) * (ea[3] - ea[2]) + (eb[1] - eb[0]) * (eb[3] - eb[2]) - inter
-    return union > 0 and inter / union >= MIN_IOU
+    return inter / union if union > 0 else 0.0
+
+
+def same_pane(a: Window, b: Window, /) -> bool:
+    """Whether two windows (of different scans) are views of one pane; see the module
+    docstring."""
+    return pane_iou(a, b) >= MIN_IOU
 
 
 def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[FusedWindow]:
@@ -95,32 +108,42 @@ def fuse_windows(per_scan: Sequence[tuple[int, Sequence[Window]]], /) -> list[Fu
     module docstring. ``per_scan`` holds ``(scan index, windows)`` pairs. The fused
     windows are numbered 1.. in the order of their first view."""
     views = [(scan, w) for scan, ws in per_scan for w in ws]
-    parent = list(range(len(views)))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
     # Only views whose centres are closer than the largest diagonal can overlap: a
     # k-d tree gives those pairs (a building of hundreds of stations has thousands of
     # views, and all pairs would be millions).
+    iou: dict[tuple[int, int], float] = {}
     if len(views) > 1:
         from scipy.spatial import cKDTree
 
         centres = np.array([w.center for _, w in views])
         reach = max(float(np.hypot(w.width_m, w.height_m)) for _, w in views)
-        pairs = sorted(cKDTree(centres).query_pairs(reach + MAX_PLANE_OFFSET_M))
-    else:
-        pairs = []
-    for i, j in pairs:
-        (si, wi), (sj, wj) = views[i], views[j]
-        if si != sj and same_pane(wi, wj):
-            parent[find(j)] = find(i)
-    groups: dict[int, list[int]] = {}
-    for i in range(len(views)):
-        groups.setdefault(find(i), []).append(i)
+        for i, j in cKDTree(centres).query_pairs(reach + MAX_PLANE_OFFSET_M):
+            if views[i][0] != views[j][0]:
+                v = pane_iou(views[i][1], views[j][1])
+                if v >= MIN_IOU:
+                    iou[(i, j)] = iou[(j, i)] = v
+    support = np.zeros(len(views), dtype=np.int64)
+    for (i, _j), v in iou.items():
+        if v >= AGREE_IOU:
+            support[i] += 1
+    order = sorted(range(len(views)), key=lambda i: (-support[i], -_weight(views[i][1]), i))
+    seeds: list[int] = []
+    members_of: dict[int, list[int]] = {}
+    scans_of: dict[int, set[int]] = {}
+    for i in order:
+        scan = views[i][0]
+        best, best_v = None, 0.0
+        for seed in seeds:
+            v = iou.get((i, seed), 0.0)
+            if v > best_v and scan not in scans_of[seed]:
+                best, best_v = seed, v
+        if best is None:
+            seeds.append(i)
+            members_of[i], scans_of[i] = [i], {scan}
+        else:
+            members_of[best].append(i)
+            scans_of[best].add(scan)
+    groups = {seed: sorted(m) for seed, m in members_of.items()}
     out = []
     for k, members in enumerate(sorted(groups.values(), key=min), start=1):
         heaviest_first = sorted(members, key=lambda i: -_weight(views[i][1]))
@@ -161,3 +184,37 @@ def _fused(ws: list[Window], wid: int) -> Window:
                   kind_confidence=(float(max(confidence, 0.5))
                                    if any(w.kind_confidence is not None for w in ws) else None),
                   kind_basis=basis_from.kind_basis)
+
+
+#: A mobile run's pane is seen again and again as the sensor passes; a fragment (a strip
+#: of a pane one slice cut off, a moment's through-view) is not. A fused window is kept
+#: when at least this share of the slices that had it in view saw it.
+MIN_SEEN_SHARE = 0.25
+#: ... "in view": its centre in front of the slice's sensor (the side its normal faces),
+#: at no more than this incidence, and no farther than the 95th percentile of the
+#: distances at which the run's views were found.
+MAX_VIEW_INCIDENCE_DEG = 60.0
+
+
+def drop_transient(fused: Sequence[FusedWindow], positions: dict[int, NDArray[np.float64]],
+                   /) -> list[FusedWindow]:
+    """The fused windows of a mobile run without the transient ones (see
+    :data:`MIN_SEEN_SHARE`), renumbered 1.. in order. ``positions`` holds each slice's
+    sensor position by scan index."""
+    if not fused or len(positions) < 2:
+        return list(fused)
+    ids = np.array(sorted(positions))
+    where = np.array([positions[i] for i in ids])
+    dists = [float(np.linalg.norm(f.window.center - positions[s]))
+             for f in fused for s in f.seen_from if s in positions]
+    reach = float(np.percentile(dists, 95)) if dists else float("inf")
+    cos_max = float(np.cos(np.radians(MAX_VIEW_INCIDENCE_DEG)))
+    kept = []
+    for f in fused:
+        rel = where - f.window.center
+        r = np.linalg.norm(rel, axis=1)
+        cos = (rel @ f.window.normal) / np.maximum(r, 1e-9)
+        in_view = np.count_nonzero((np.abs(cos) >= cos_max) & (r <= reach))
+        if in_view == 0 or len(f.seen_from) >= MIN_SEEN_SHARE * in_view:
+            kept.append(f)
+    return [replace(f, window=replace(f.window, id=k)) for k, f in enumerate(kept, start=1)]

@@ -21,7 +21,7 @@ table and its simulated counterpart in :mod:`.calibration`, the scene JSON schem
 :mod:`.model`, the ray casting and scan patterns in :mod:`.raycast`.
 """
 
-from .building import write_building_folder
+from .building import write_building_folder, write_mobile_folder
 from .folder import SceneFolder, load_point_truth, simulate_scene, write_scene_folder
 from .model import Box, Opening, Pane, Rect, Scene, load_scene_json, save_scene_json
 from .physics import DEFAULT_REFLECTIVITY, PHYSICS_PRESETS, PhysicsParams, physics_preset
@@ -62,5 +62,6 @@ __all__ = [
     "simulate_scene",
     "stream_scan_to_las",
     "write_building_folder",
+    "write_mobile_folder",
     "write_scene_folder",
 ]

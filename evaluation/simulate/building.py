@@ -47,7 +47,7 @@ from .truth import regions_document
 STATION_PAUSE_S = 300.0
 STATION_SCAN_S = 120.0
 #: What a suite may run detection on (``detect_input``).
-DETECT_INPUTS = ("e57", "las", "las-estimated")
+DETECT_INPUTS = ("e57", "las", "las-estimated", "trajectory")
 
 
 def station_yaw_deg(k: int, /) -> float:
@@ -114,7 +114,8 @@ def write_building_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
 
             scene_k = replace(scene, scanner=st)
             parts.append(_write_into(scene_k, sub, grid=grid, physics=phys, preset=preset,
-                                     seed=base_seed + k, progress=forward, compress=False))
+                                     seed=base_seed + k, progress=forward, compress=False,
+                                     keep_small=True))
         result = _combine(scene, tmp, parts, [scene.to_world(np.asarray([s]))[0]
                                               for s in local], detect_input)
         for k in range(len(local)):
@@ -129,7 +130,9 @@ def write_building_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
 
 
 def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
-             world: list[np.ndarray], detect_input: str) -> SceneFolder:
+             world: list[np.ndarray], detect_input: str,
+             frame_s: float | None = None) -> SceneFolder:
+    """Join the stations' folders (or, with ``frame_s``, a mobile run's revolutions)."""
     import laspy
     import pye57
 
@@ -144,7 +147,7 @@ def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
     kinds, panes = [], []
     n_total = 0
     with laspy.open(las_path, mode="w", header=header) as writer:
-        e57 = pye57.E57(str(e57_path), mode="w")
+        e57 = pye57.E57(str(e57_path), mode="w") if frame_s is None else None
         try:
             for k, part in enumerate(parts):
                 las = laspy.read(part.paths["scan"])
@@ -155,10 +158,21 @@ def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
                 rec.intensity = las.intensity
                 rec.return_number = np.maximum(np.asarray(las.return_number), 1)
                 rec.number_of_returns = np.maximum(np.asarray(las.number_of_returns), 1)
-                rec.point_source_id = np.full(n, k, dtype=np.uint16)
-                rec.gps_time = (k * (STATION_SCAN_S + STATION_PAUSE_S)
-                                + np.linspace(0.0, STATION_SCAN_S, n, endpoint=False))
+                if frame_s is None:
+                    rec.point_source_id = np.full(n, k, dtype=np.uint16)
+                    rec.gps_time = (k * (STATION_SCAN_S + STATION_PAUSE_S)
+                                    + np.linspace(0.0, STATION_SCAN_S, n, endpoint=False))
+                else:  # one revolution: the time runs with the azimuth over the frame
+                    rel = xyz - world[k]
+                    turn = (np.arctan2(rel[:, 1], rel[:, 0]) + np.pi) / (2 * np.pi)
+                    rec.gps_time = (k + np.clip(turn, 0.0, 1.0 - 1e-9)) * frame_s
                 writer.write_points(rec)
+                if e57 is None:
+                    with np.load(part.paths["points"]) as z:
+                        kinds.append(z["kind"])
+                        panes.append(z["pane"])
+                    n_total += n
+                    continue
                 # E57: the scanner's own frame, turned by the station's yaw.
                 rot = rotation_z(station_yaw_deg(k))
                 local = (xyz - world[k]) @ rot
@@ -175,13 +189,18 @@ def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
                     panes.append(z["pane"])
                 n_total += n
         finally:
-            e57.close()
+            if e57 is not None:
+                e57.close()
+    if frame_s is not None:
+        e57_path.unlink(missing_ok=True)
     truth = folder / "truth"
     truth.mkdir()
     regions_docs = [json.loads(p.paths["regions"].read_text(encoding="utf-8")) for p in parts]
     n_regions = len(regions_docs[0]["regions"]) + len(regions_docs[0]["unseen"])
     files, counts = [], []
-    paths: dict[str, Path] = {"scan": las_path, "e57": e57_path}
+    paths: dict[str, Path] = {"scan": las_path}
+    if frame_s is None:
+        paths["e57"] = e57_path
     for r in range(n_regions):
         fname = f"region_{r + 1:03d}.las"
         files.append(fname)
@@ -213,10 +232,22 @@ def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
     with atomic_path(truth / POINT_TRUTH_FILE) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, kind=np.concatenate(kinds), pane=np.concatenate(panes))
     paths["points"] = truth / POINT_TRUTH_FILE
-    csv_lines = ["id,x,y,z"] + [f"{k},{w[0]:.6f},{w[1]:.6f},{w[2]:.6f}"
-                                for k, w in enumerate(world)]
-    (folder / f"{name}.stations.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
-    paths["stations"] = folder / f"{name}.stations.csv"
+    if frame_s is None:
+        csv_lines = ["id,x,y,z"] + [f"{k},{w[0]:.6f},{w[1]:.6f},{w[2]:.6f}"
+                                    for k, w in enumerate(world)]
+        (folder / f"{name}.stations.csv").write_text("\n".join(csv_lines) + "\n",
+                                                    encoding="utf-8")
+        paths["stations"] = folder / f"{name}.stations.csv"
+    else:  # the trajectory: the run's start, each revolution's middle, the run's end
+        mids = np.asarray(world, dtype=np.float64)
+        step = mids[1] - mids[0] if len(mids) > 1 else np.zeros(3)
+        times = [0.0, *((k + 0.5) * frame_s for k in range(len(mids))), len(mids) * frame_s]
+        where = [mids[0] - step / 2, *mids, mids[-1] + step / 2]
+        rows = ["time,x,y,z"] + [f"{tt:.6f},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f}"
+                                 for tt, p in zip(times, where, strict=True)]
+        (folder / f"{name}.trajectory.csv").write_text("\n".join(rows) + "\n",
+                                                      encoding="utf-8")
+        paths["trajectory"] = folder / f"{name}.trajectory.csv"
     sx, sy, sz = world[0]
     (folder / f"{name}.scanner.txt").write_text(f"{sx:.6f} {sy:.6f} {sz:.6f}\n",
                                                 encoding="utf-8")
@@ -226,11 +257,78 @@ def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
     sim["n_points"] = int(n_total)
     sim["detect_input"] = detect_input
     sim["las_offsets"] = [float(v) for v in offsets]
-    sim["stations"] = [{"id": k, "world": [float(v) for v in w],
-                        "yaw_deg": station_yaw_deg(k), "n_points": int(p.n_points)}
-                       for k, (w, p) in enumerate(zip(world, parts, strict=True))]
+    if frame_s is None:
+        sim["stations"] = [{"id": k, "world": [float(v) for v in w],
+                            "yaw_deg": station_yaw_deg(k), "n_points": int(p.n_points)}
+                           for k, (w, p) in enumerate(zip(world, parts, strict=True))]
+    else:
+        sim["mobile"] = {"frames": len(world), "frame_s": frame_s,
+                         "start": [float(v) for v in world[0]],
+                         "end": [float(v) for v in world[-1]]}
     (folder / "scene.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     paths["scene"] = folder / "scene.json"
     if n_total == 0:
         raise OutputError(f"no station of {name} saw anything")
     return SceneFolder(paths, n_total, counts)
+
+
+#: A mobile run's sensor: a 64-ring spinning lidar turning at 10 Hz (the usual rate of
+#: such sensors), carried at walking pace, 1 m/s.
+MOBILE_RATE_HZ = 10.0
+MOBILE_SPEED_MPS = 1.0
+
+
+def write_mobile_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
+                        start: Sequence[float], end: Sequence[float],
+                        step_deg: float | None = None,
+                        physics: PhysicsParams | str | None = None, seed: int | None = None,
+                        overwrite: bool = False, progress: Progress | None = None,
+                        speed_mps: float = MOBILE_SPEED_MPS,
+                        rate_hz: float = MOBILE_RATE_HZ) -> SceneFolder:
+    """A mobile run: the 64-ring lidar carried from ``start`` to ``end`` (local frame) at
+    ``speed_mps``, one revolution per ``1 / rate_hz`` s. Writes ``DIR/<name>.las`` (every
+    point's GPS time: its revolution's start plus the share of the turn its azimuth is),
+    ``DIR/<name>.trajectory.csv`` (``time,x,y,z``, world) and the truth as
+    :func:`write_building_folder` does.
+
+    Each revolution is simulated from one position, the sensor's at the middle of that
+    revolution: the sensor's 0.1 m of travel during a turn is not simulated, so the run
+    has the time stamps of a moving sensor without its motion blur.
+    """
+    a, b = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+    length = float(np.linalg.norm(b - a))
+    frame_s = 1.0 / rate_hz
+    n = max(int(length / (speed_mps * frame_s)), 1)
+    local = [tuple(a + (b - a) * (k + 0.5) / n) for k in range(n)]
+    out = Path(out_dir)
+    check_output_dir(out, overwrite=overwrite)
+    phys = resolve_physics(physics)
+    preset = physics if isinstance(physics, str) else preset_name(phys)
+    grid = resolve_pattern("ring64", step_deg, phys)
+    base_seed = int(seed if seed is not None else (scene.seed or 0))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    ok = False
+    try:
+        parts = []
+        for k, st in enumerate(local):
+            sub = tmp / f"frame_{k}"
+            sub.mkdir()
+            scene_k = replace(scene, scanner=st)  # type: ignore[arg-type]
+            parts.append(_write_into(scene_k, sub, grid=grid, physics=phys, preset=preset,
+                                     seed=base_seed + k, progress=None, compress=False,
+                                     keep_small=True))
+            if progress is not None:
+                progress("frames", (k + 1) / n)
+        result = _combine(scene, tmp, parts, [scene.to_world(np.asarray([s]))[0]
+                                              for s in local], "trajectory", frame_s=frame_s)
+        for k in range(n):
+            shutil.rmtree(tmp / f"frame_{k}")
+        _swap_into_place(tmp, out)
+        ok = True
+    finally:
+        if not ok:
+            shutil.rmtree(tmp, ignore_errors=True)
+    paths = {k: out / p.relative_to(tmp) for k, p in result.paths.items()}
+    return SceneFolder(paths, result.n_points, result.region_points)

@@ -156,7 +156,9 @@ def _swap_into_place(tmp: Path, out: Path) -> None:
 
 def _write_into(scene: Scene, folder: Path, *, grid: ScanPattern, physics: PhysicsParams,
                 preset: str, seed: int | None, progress: Progress | None, compress: bool,
-                ) -> SceneFolder:
+                keep_small: bool = False) -> SceneFolder:
+    """The folder's files; with ``keep_small`` also the region clouds below
+    ``MIN_CUT_POINTS`` (a survey joins its stations' clouds before it decides)."""
     regions = pane_regions(scene)
     offsets = las_offsets(scene)
     truth_ints: list[list[NDArray[np.int32]]] = [[] for _ in regions]
@@ -192,7 +194,9 @@ def _write_into(scene: Scene, folder: Path, *, grid: ScanPattern, physics: Physi
         iu = np.concatenate(truth_int[k]) if truth_int[k] else np.zeros(0, dtype=np.uint16)
         files.append(name)
         counts.append(int(ints.shape[0]))
-        if ints.shape[0] < MIN_CUT_POINTS:
+        if keep_small and ints.shape[0] > 0:
+            pass
+        elif ints.shape[0] < MIN_CUT_POINTS:
             log.warning("region %d (%s) of %s has %d scan points: listed as unseen", k + 1,
                         regions[k].label, scene.name, ints.shape[0])
             continue

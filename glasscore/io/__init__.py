@@ -26,7 +26,8 @@ text
     ASC/XYZ/TXT/PTS reader.
 sidecar
     :func:`read_sidecar_scanner` (``<stem>.scanner.txt``), :func:`read_stations_file`
-    (a CSV of station positions ``id,x,y,z``).
+    (a CSV of station positions ``id,x,y,z``),
+    :func:`read_trajectory_file` (a mobile run's ``time,x,y,z``).
 atomic
     :func:`atomic_path` (write to a temporary name, then rename), :func:`write_at`.
 
@@ -50,7 +51,7 @@ from glasscore.io.pcd import lzf_decompress
 from glasscore.io.ply import read_ply_properties, write_ply
 from glasscore.io.registry import register, scan_suffixes
 from glasscore.io.scan import LasSource, LasStations, Scan, read_scan, unit_intensity
-from glasscore.io.sidecar import read_sidecar_scanner, read_stations_file
+from glasscore.io.sidecar import read_sidecar_scanner, read_stations_file, read_trajectory_file
 
 # The scan formats by suffix, in the order messages list them.
 register(las.read_las, ".las", ".laz")
@@ -74,6 +75,7 @@ __all__ = [
     "read_scan",
     "read_sidecar_scanner",
     "read_stations_file",
+    "read_trajectory_file",
     "stations_of",
     "unit_intensity",
     "write_at",

@@ -108,6 +108,34 @@ def _header_for(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     return header
 
 
+def read_gps_time(p: Path, /) -> NDArray[np.float64]:
+    """Every point's GPS time of a LAS/LAZ file, in chunks (a mobile run's clock).
+
+    Raises
+    ------
+    InputFileError
+        If the file has no GPS time (point formats 0 and 2) or cannot be read.
+    """
+    import laspy
+
+    try:
+        with laspy.open(p) as reader:
+            if "gps_time" not in set(reader.header.point_format.dimension_names):
+                raise InputFileError(
+                    f"{p.name!r} has no GPS time (point format "
+                    f"{reader.header.point_format.id}): a trajectory needs each point's time")
+            n = int(reader.header.point_count)
+            out = np.empty(n, dtype=np.float64)
+            start = 0
+            for chunk in reader.chunk_iterator(LAS_CHUNK):
+                stop = min(start + len(chunk), n)
+                out[start:stop] = chunk.gps_time[:stop - start]
+                start = stop
+    except laspy.errors.LaspyException as exc:
+        raise InputFileError(f"cannot read {p.name!r} as LAS/LAZ: {exc}") from exc
+    return out
+
+
 def las_part_header(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
                     extra: Mapping[str, np.dtype[Any]], /) -> Any:
     """The header of a file written from parts (:func:`las_part_records`,

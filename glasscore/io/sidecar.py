@@ -78,3 +78,46 @@ def read_stations_file(path: str | os.PathLike[str], /) -> dict[int, NDArray[np.
     if not out:
         raise InputFileError(f"stations file {p.name!r} holds no station rows 'id,x,y,z'")
     return out
+
+
+def read_trajectory_file(path: str | os.PathLike[str], /,
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A sensor trajectory, CSV ``time,x,y,z[,qx,qy,qz,qw]`` (the usual SLAM export; the
+    orientation columns are read past: the ray physics need the sensor's position only).
+    A header row and ``#`` comments are skipped. Returns the times (M,), ascending, and
+    the positions (M, 3).
+
+    Raises
+    ------
+    InputFileError
+        If the file is missing, a row does not hold 4 or 8 finite numbers, the times do
+        not increase, or fewer than two rows are given.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(f"trajectory file {str(p)!r} does not exist; check the path")
+    rows: list[list[float]] = []
+    for no, raw in enumerate(p.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = [c for c in re.split(r"[,;\s]+", line) if c]
+        try:
+            vals = [float(c) for c in cells]
+        except ValueError:
+            if not rows and no == 1:  # a header row such as "time,x,y,z"
+                continue
+            raise InputFileError(f"trajectory file {p.name!r} line {no}: expected "
+                                 f"'time,x,y,z[,qx,qy,qz,qw]', got {raw[:80]!r}") from None
+        if len(vals) not in (4, 8) or not all(np.isfinite(vals)):
+            raise InputFileError(f"trajectory file {p.name!r} line {no}: expected "
+                                 f"'time,x,y,z[,qx,qy,qz,qw]', got {raw[:80]!r}")
+        rows.append(vals[:4])
+    if len(rows) < 2:
+        raise InputFileError(f"trajectory file {p.name!r} holds {len(rows)} row(s); a "
+                             "trajectory needs at least two 'time,x,y,z' rows")
+    arr = np.asarray(rows, dtype=np.float64)
+    if np.any(np.diff(arr[:, 0]) <= 0):
+        raise InputFileError(f"trajectory file {p.name!r}: the times must increase "
+                             "from row to row")
+    return arr[:, 0], arr[:, 1:4]

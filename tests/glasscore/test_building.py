@@ -292,3 +292,49 @@ def test_simulate_cli_writes_a_survey(tmp_path: Path):
                            "--stations", "5", "--out", str(tmp_path / "t")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and "has 2 station(s)" in proc.stderr
+
+
+# ----------------------------------------------------------------------------- mobile runs
+
+
+def test_trajectory_file(tmp_path: Path):
+    from glasscore.io import read_trajectory_file
+
+    f = tmp_path / "t.csv"
+    f.write_text("time,x,y,z,qx,qy,qz,qw\n0.0,0,0,1.5,0,0,0,1\n1.0,1,0,1.5,0,0,0,1\n")
+    t, xyz = read_trajectory_file(f)
+    assert t.tolist() == [0.0, 1.0] and xyz[1].tolist() == [1.0, 0.0, 1.5]
+    f.write_text("0,0,0,1\n0,1,0,1\n")
+    with pytest.raises(InputFileError, match="increase"):
+        read_trajectory_file(f)
+    f.write_text("0,0,0\n1,1,0\n")
+    with pytest.raises(InputFileError, match="line 1"):
+        read_trajectory_file(f)
+
+
+@pytest.mark.slow
+def test_mobile_run_finds_the_office_windows(tmp_path: Path):
+    from glasscore.evaluation.simulate import build_scene, write_mobile_folder
+
+    scene = build_scene("office", seed=2)
+    run = tmp_path / "run"
+    write_mobile_folder(scene, run, start=scene.scanner, end=scene.stations[0],
+                        physics="real-glass-64", seed=2)
+    out = tmp_path / "out"
+    proc = _glasscore("detect", run / "office.las", "--trajectory", run / "office.trajectory.csv",
+                      "--out", out, "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "windows.json").read_text())
+    assert doc["scans_by"] == "trajectory" and len(doc["scans"]) >= 15
+    truth = json.loads((run / "truth" / "regions.json").read_text())["regions"]
+    glass = [w for w in doc["windows"] if w["kind"] == "glass"]
+    for r in truth:  # every pane once, seen from many slices
+        c = np.asarray(r["center"])
+        near = [w for w in glass if np.linalg.norm((np.asarray(w["center"]) - c)[[0, 2]]) < 0.2]
+        assert len(near) == 1 and len(near[0]["seen_from"]) >= 5
+    # a trajectory from another time base is refused
+    bad = tmp_path / "late.csv"
+    bad.write_text("time,x,y,z\n1000,0,0,1.5\n1001,1,0,1.5\n")
+    proc = _glasscore("detect", run / "office.las", "--trajectory", bad, "--out",
+                      tmp_path / "o2")
+    assert proc.returncode == 2 and "time base" in proc.stderr
