@@ -25,8 +25,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -35,7 +34,7 @@ import numpy as np
 from glasscore.errors import OutputError, ParameterError
 from glasscore.io import atomic_path
 
-from .folder import POINT_TRUTH_FILE, SceneFolder, _swap_into_place, _write_into, check_output_dir
+from .folder import POINT_TRUTH_FILE, SceneFolder, _write_into, moved, staged_folder
 from .model import Scene, rotation_z
 from .physics import PhysicsParams, preset_name, resolve_physics
 from .raycast import ScanPattern
@@ -92,41 +91,42 @@ def write_building_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
         local = own[:stations]
     else:
         local = [tuple(float(v) for v in s) for s in stations]  # type: ignore[misc]
-    out = Path(out_dir)
-    check_output_dir(out, overwrite=overwrite)
+    return _survey(scene, Path(out_dir), local, label="station",
+                   grid_of=lambda phys: resolve_pattern(pattern, step_deg, phys),
+                   physics=physics, seed=seed, overwrite=overwrite, progress=progress,
+                   detect_input=detect_input)
+
+
+def _survey(scene: Scene, out: Path, local: Sequence[Sequence[float]], *, label: str,
+            grid_of: Callable[[PhysicsParams], ScanPattern],
+            physics: PhysicsParams | str | None, seed: int | None, overwrite: bool,
+            progress: Progress | None, detect_input: str,
+            frame_s: float | None = None) -> SceneFolder:
+    """Scan ``scene`` from each position of ``local`` (its own folder and noise seed
+    each), join them (:func:`_combine`) and put the folder in place."""
     phys = resolve_physics(physics)
     preset = physics if isinstance(physics, str) else preset_name(phys)
-    grid = resolve_pattern(pattern, step_deg, phys)
+    grid = grid_of(phys)
     base_seed = int(seed if seed is not None else (scene.seed or 0))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    ok = False
-    try:
+    with staged_folder(out, overwrite=overwrite) as tmp:
         parts = []
         for k, st in enumerate(local):
-            sub = tmp / f"station_{k}"
+            sub = tmp / f"{label}_{k}"
             sub.mkdir()
 
             def forward(stage: str, frac: float, *, k: int = k) -> None:
                 if progress is not None:
-                    progress(f"station {k + 1}/{len(local)} {stage}", frac)
+                    progress(f"{label} {k + 1}/{len(local)} {stage}", frac)
 
-            scene_k = replace(scene, scanner=st)
+            scene_k = replace(scene, scanner=(float(st[0]), float(st[1]), float(st[2])))
             parts.append(_write_into(scene_k, sub, grid=grid, physics=phys, preset=preset,
                                      seed=base_seed + k, progress=forward, compress=False,
                                      keep_small=True))
         result = _combine(scene, tmp, parts, [scene.to_world(np.asarray([s]))[0]
-                                              for s in local], detect_input)
+                                              for s in local], detect_input, frame_s=frame_s)
         for k in range(len(local)):
-            shutil.rmtree(tmp / f"station_{k}")
-        _swap_into_place(tmp, out)
-        ok = True
-    finally:
-        if not ok:
-            shutil.rmtree(tmp, ignore_errors=True)
-    paths = {k: out / p.relative_to(tmp) for k, p in result.paths.items()}
-    return SceneFolder(paths, result.n_points, result.region_points)
+            shutil.rmtree(tmp / f"{label}_{k}")
+    return moved(result, tmp, out)
 
 
 def _combine(scene: Scene, folder: Path, parts: list[SceneFolder],
@@ -300,35 +300,7 @@ def write_mobile_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
     frame_s = 1.0 / rate_hz
     n = max(int(length / (speed_mps * frame_s)), 1)
     local = [tuple(a + (b - a) * (k + 0.5) / n) for k in range(n)]
-    out = Path(out_dir)
-    check_output_dir(out, overwrite=overwrite)
-    phys = resolve_physics(physics)
-    preset = physics if isinstance(physics, str) else preset_name(phys)
-    grid = resolve_pattern("ring64", step_deg, phys)
-    base_seed = int(seed if seed is not None else (scene.seed or 0))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    ok = False
-    try:
-        parts = []
-        for k, st in enumerate(local):
-            sub = tmp / f"frame_{k}"
-            sub.mkdir()
-            scene_k = replace(scene, scanner=st)  # type: ignore[arg-type]
-            parts.append(_write_into(scene_k, sub, grid=grid, physics=phys, preset=preset,
-                                     seed=base_seed + k, progress=None, compress=False,
-                                     keep_small=True))
-            if progress is not None:
-                progress("frames", (k + 1) / n)
-        result = _combine(scene, tmp, parts, [scene.to_world(np.asarray([s]))[0]
-                                              for s in local], "trajectory", frame_s=frame_s)
-        for k in range(n):
-            shutil.rmtree(tmp / f"frame_{k}")
-        _swap_into_place(tmp, out)
-        ok = True
-    finally:
-        if not ok:
-            shutil.rmtree(tmp, ignore_errors=True)
-    paths = {k: out / p.relative_to(tmp) for k, p in result.paths.items()}
-    return SceneFolder(paths, result.n_points, result.region_points)
+    return _survey(scene, Path(out_dir), local, label="frame",
+                   grid_of=lambda phys: resolve_pattern("ring64", step_deg, phys),
+                   physics=physics, seed=seed, overwrite=overwrite, progress=progress,
+                   detect_input="trajectory", frame_s=frame_s)

@@ -28,6 +28,8 @@ import logging
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,22 +126,36 @@ def write_scene_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
     SceneFolder
     """
     out = Path(out_dir)
-    check_output_dir(out, overwrite=overwrite)
     phys = resolve_physics(physics)
     preset = physics if isinstance(physics, str) else preset_name(phys)
     grid = resolve_pattern(pattern, step_deg, phys)
+    with staged_folder(out, overwrite=overwrite) as tmp:
+        result = _write_into(scene, tmp, grid=grid, physics=phys, preset=preset, seed=seed,
+                             progress=progress, compress=compress)
+    return moved(result, tmp, out)
+
+
+@contextmanager
+def staged_folder(out: Path, /, *, overwrite: bool) -> Iterator[Path]:
+    """A temporary folder beside ``out`` (refused like ``out`` itself, see
+    :func:`check_output_dir`) that replaces ``out`` when the block succeeds and is
+    removed when it fails."""
+    check_output_dir(out, overwrite=overwrite)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     ok = False
     try:
-        result = _write_into(scene, tmp, grid=grid, physics=phys, preset=preset, seed=seed,
-                             progress=progress, compress=compress)
+        yield tmp
         _swap_into_place(tmp, out)
         ok = True
     finally:
         if not ok:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def moved(result: SceneFolder, tmp: Path, out: Path, /) -> SceneFolder:
+    """``result``, written into ``tmp``, with its paths in ``out``."""
     paths = {k: out / p.relative_to(tmp) for k, p in result.paths.items()}
     return SceneFolder(paths, result.n_points, result.region_points)
 
