@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore.checks import finite_bounds
 from glasscore.errors import GlassError, InputFileError, OutputError, ScannerPositionError
 from glasscore.fusion import FusedWindow, drop_transient, fuse_windows
 from glasscore.geometry import Rectangle, in_rectangle_slab
@@ -361,9 +362,8 @@ def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> d
     result = detect(scan.points, scanner=scanner, params=params,
                     intensity=scan.intensity, return_number=scan.return_number)
     doc = result.to_json(source=str(job.source), preset=preset, params=to_dict(params))
-    finite = scan.points[np.all(np.isfinite(scan.points), axis=1)]
-    lo = finite.min(axis=0) if finite.size else np.zeros(3)
-    hi = finite.max(axis=0) if finite.size else np.zeros(3)
+    bounds = finite_bounds(scan.points)
+    lo, hi = bounds if bounds is not None else (np.zeros(3), np.zeros(3))
     folder = cache / job.key
     tmp = cache / f".{job.key}.partial-{uuid.uuid4().hex[:8]}"
     (tmp / "images").mkdir(parents=True)
@@ -654,9 +654,10 @@ def label_unseen(wid: NDArray[np.int32], pts: NDArray[np.float64],
     the fused window's id, in place: the points within ``grow_m`` of the fused rectangle
     and ``slab_m`` of its plane (the ``label`` settings), where they have no window yet.
     So every scan's points of a pane are labelled, whichever station found it."""
-    if not windows or pts.shape[0] == 0:
+    bounds = finite_bounds(pts) if windows else None
+    if bounds is None:
         return
-    lo_all, hi_all = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
+    lo_all, hi_all = bounds
     reach = grow_m + slab_m
     for w in windows:
         lo, hi = w.corners.min(axis=0) - reach, w.corners.max(axis=0) + reach
