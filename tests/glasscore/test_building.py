@@ -338,3 +338,22 @@ def test_mobile_run_finds_the_office_windows(tmp_path: Path):
     proc = _glasscore("detect", run / "office.las", "--trajectory", bad, "--out",
                       tmp_path / "o2")
     assert proc.returncode == 2 and "time base" in proc.stderr
+
+
+@pytest.mark.slow
+def test_las_stations_by_gps_time_gaps(survey: Path, tmp_path: Path):
+    """The registered LAS without point_source_id: the pauses in GPS time between the
+    stations tell them apart, and every station's position is estimated."""
+    las = laspy.read(survey / "office.las")
+    las.point_source_id = np.zeros(len(las.points), dtype=np.uint16)
+    las.write(tmp_path / "office.las")
+    out = tmp_path / "out"
+    proc = _glasscore("detect", tmp_path / "office.las", "--out", out, "--workers", "2")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "windows.json").read_text())
+    assert doc["scans_by"] == "gps_time" and [s["index"] for s in doc["scans"]] == [0, 1]
+    sim = json.loads((survey / "scene.json").read_text())["simulation"]
+    for entry, st in zip(doc["scans"], sim["stations"], strict=True):
+        assert entry["n_points"] == st["n_points"]
+        assert np.linalg.norm(np.asarray(entry["scanner"]) - st["world"]) < 0.1
+    assert any(len(w["seen_from"]) == 2 for w in doc["windows"])
