@@ -92,6 +92,24 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     return out
 
 
+#: Points per block when weighing the RANSAC hypotheses: the (points x hypotheses) masks
+#: of a block take a few MB, where those of all 60,000 evaluation points took ~0.5 GB.
+HYPOTHESIS_BLOCK = 4096
+
+
+def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
+                        area: NDArray[np.float64], normals2: NDArray[np.float64],
+                        cs: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
+    """Each hypothesis' support: the area of the points within ``tol`` of its line and
+    facing it (normals within acos 0.85), summed block by block."""
+    weight = np.zeros(len(cs))
+    for start in range(0, len(xy), HYPOTHESIS_BLOCK):
+        sl = slice(start, start + HYPOTHESIS_BLOCK)
+        on = (np.abs(xy[sl] @ normals2.T - cs) < tol) & (np.abs(nxy[sl] @ normals2.T) > 0.85)
+        weight += area[sl] @ on
+    return weight
+
+
 def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
                params: OpeningsParams, step_deg: float, n_total: int) -> list[Wall]:
     """Vertical wall planes by sequential, area-weighted RANSAC.
@@ -138,9 +156,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
             break
         normals2, cs = normals2[far], cs[far]
         ev = idx if len(idx) <= 60_000 else idx[rng.choice(len(idx), 60_000, replace=False)]
-        dist = np.abs(pts[ev, :2] @ normals2.T - cs)
-        facing = np.abs(nrm[ev, :2] @ normals2.T) > 0.85
-        weight = ((dist < params.plane_tol_m) & facing).T.astype(np.float64) @ area_per[ev]
+        weight = _hypothesis_weights(pts[ev, :2], nrm[ev, :2], area_per[ev], normals2, cs,
+                                     params.plane_tol_m)
         best = int(np.argmax(weight))
         n2, c = normals2[best], float(cs[best])
         inl = idx[(np.abs(pts[idx, :2] @ n2 - c) < params.plane_tol_m)
