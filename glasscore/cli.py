@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -216,6 +217,10 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
     from glasscore import building
 
     cache = (args.out / building.CACHE_DIR).resolve()
+    # A run that fails before its first scan starts (a bad stations file, no scheduler)
+    # leaves no --out behind; once scans ran, their results stay for --resume.
+    fresh = not args.out.exists()
+    started = False
     try:
         if args.trajectory is not None:
             assert scan is not None
@@ -232,6 +237,7 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
         with building.dask_client(workers=max(1, min(args.workers, len(plan.jobs))),
                                   scheduler=args.scheduler,
                                   memory_limit=args.worker_memory) as client:
+            started = True
             results, failures = building.run_scans(
                 plan.jobs, params=params, preset=args.preset, cache_dir=cache,
                 client=client, resume=args.resume, progress=bar)
@@ -253,6 +259,10 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
                 per_scan=args.labels == "per-scan", stations=plan.stations,
                 failures=failures, client=client, progress=bar)
         t_write = time.perf_counter() - t0
+    except BaseException:
+        if fresh and not started and args.out.is_dir():
+            shutil.rmtree(args.out, ignore_errors=True)
+        raise
     finally:
         bar.close()
     _project_summary(sys.stdout, args=args, doc=doc, fused=fused, failures=failures,
