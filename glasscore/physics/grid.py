@@ -62,11 +62,29 @@ def _count_distinct(values: NDArray[np.int64], /) -> int:
     return 1 + int(np.count_nonzero(s[1:] != s[:-1]))
 
 
+#: The bin sizes the grid is chosen from: 0.1 degree times powers of 2^(1/16), 4.4 % apart.
+LADDER_BASE_DEG = 0.1
+LADDER_STEPS_PER_OCTAVE = 16
+
+
+def snap_to_ladder(deg: float, /) -> float:
+    """``deg`` rounded (geometrically) to the nearest bin size of the ladder.
+
+    The estimated step moves a little with the scanner position (0.3 % for a position
+    moved by 1 mm on a coarse room scan): fed straight into the grid, it changes the
+    grid's width by a column and with it every bin. Snapped, the grid stays the same
+    unless the estimate sits within that much of a rung's edge.
+    """
+    k = round(LADDER_STEPS_PER_OCTAVE * np.log2(deg / LADDER_BASE_DEG))
+    return float(LADDER_BASE_DEG * 2.0 ** (k / LADDER_STEPS_PER_OCTAVE))
+
+
 def auto_deg_per_px(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
                     points_per_px: float) -> float:
-    """Bin size that puts about ``points_per_px`` rays into each bin."""
+    """Bin size that puts about ``points_per_px`` rays into each bin, on the ladder of
+    :func:`snap_to_ladder`."""
     step = estimate_step_deg(points, scanner)
-    return float(np.clip(step * np.sqrt(points_per_px), 0.02, 3.0))
+    return float(np.clip(snap_to_ladder(step * np.sqrt(points_per_px)), 0.02, 3.0))
 
 
 #: A row of the grid is empty where it holds less than this share of the median row's

@@ -110,6 +110,45 @@ def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
     return weight
 
 
+#: Points that weigh each round's hypotheses.
+EVAL_POINTS = 60_000
+#: Pairs drawn at a time for the RANSAC hypotheses, and at most in all.
+PAIR_BLOCK = 1 << 16
+MAX_PAIRS = 1 << 22
+
+
+class _PairPool:
+    """RANSAC's point pairs, drawn once in a fixed order and reused round after round.
+
+    Each round takes the first pairs whose two points are both still alive. Drawing
+    fresh pairs from the alive points instead would make every hypothesis depend on how
+    many points are alive: one point more or fewer (a scanner moved by a millimetre, the
+    points rounded to float32) and every later round of the search would see other
+    hypotheses, and could find other walls. Here a changed point changes only the pairs
+    it is in.
+    """
+
+    def __init__(self, candidates: NDArray[np.int64], rng: np.random.Generator) -> None:
+        self._cand = candidates
+        self._rng = rng
+        self._a = np.zeros(0, dtype=np.int64)
+        self._b = np.zeros(0, dtype=np.int64)
+
+    def alive_pairs(self, alive: NDArray[np.bool_], k: int, /
+                    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Up to ``k`` pairs (a, b) of alive points, the first ones in the pool's order."""
+        if len(self._cand) == 0:
+            return self._a[:0], self._b[:0]
+        while True:
+            both = alive[self._a] & alive[self._b]
+            if np.count_nonzero(both) >= k or len(self._a) >= MAX_PAIRS:
+                keep = np.flatnonzero(both)[:k]
+                return self._a[keep], self._b[keep]
+            draw = self._rng.integers(0, len(self._cand), (2, PAIR_BLOCK))
+            self._a = np.concatenate([self._a, self._cand[draw[0]]])
+            self._b = np.concatenate([self._b, self._cand[draw[1]]])
+
+
 def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
                params: OpeningsParams, step_deg: float, n_total: int) -> list[Wall]:
     """Vertical wall planes by sequential, area-weighted RANSAC.
@@ -135,6 +174,12 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     vertical_surface = np.abs(nrm[:, 2]) < 0.3
     z_lo, z_hi = np.percentile(pts[:, 2], [1, 99])
     alive = vertical_surface.copy()
+    pairs = _PairPool(np.flatnonzero(vertical_surface), rng)
+    # The points that weigh the hypotheses: the first 60,000 alive ones in one fixed
+    # random order (so a few points more or fewer change the choice by a few points).
+    order = rng.permutation(len(pts))
+    by_normal = order[vertical_surface[order]
+                      & (np.linalg.norm(nrm[order, :2], axis=1) > 0.5)]
     walls: list[Wall] = []
     for _ in range(params.max_planes * 2):
         if len(walls) >= params.max_planes:
@@ -143,8 +188,9 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         if len(idx) < 100:
             break
         # Hypotheses from pairs of points more than 0.5 m apart horizontally.
-        a = idx[rng.integers(0, len(idx), params.ransac_iterations)]
-        b = idx[rng.integers(0, len(idx), params.ransac_iterations)]
+        a, b = pairs.alive_pairs(alive, params.ransac_iterations)
+        if len(a) == 0:
+            break
         dxy = pts[b, :2] - pts[a, :2]
         length = np.linalg.norm(dxy, axis=1)
         good = length > 0.5
@@ -153,11 +199,19 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         t = dxy[good] / length[good, None]
         normals2 = np.column_stack([-t[:, 1], t[:, 0]])
         cs = np.einsum("ij,ij->i", normals2, pts[a[good], :2])
+        # ... and from single points with their own normals: a pair lands on one wall
+        # with the square of the wall's share of the points, a single point with the
+        # share itself, so the small walls (a room's end wall) are not left to luck.
+        one = by_normal[alive[by_normal]][:params.ransac_iterations // 2]
+        if len(one):
+            n1 = nrm[one, :2] / np.linalg.norm(nrm[one, :2], axis=1)[:, None]
+            normals2 = np.concatenate([normals2, n1])
+            cs = np.concatenate([cs, np.einsum("ij,ij->i", n1, pts[one, :2])])
         far = np.abs(cs) > MIN_WALL_DISTANCE_M
         if not far.any():
             break
         normals2, cs = normals2[far], cs[far]
-        ev = idx if len(idx) <= 60_000 else idx[rng.choice(len(idx), 60_000, replace=False)]
+        ev = idx if len(idx) <= EVAL_POINTS else order[alive[order]][:EVAL_POINTS]
         weight = _hypothesis_weights(pts[ev, :2], nrm[ev, :2], area_per[ev], normals2, cs,
                                      params.plane_tol_m)
         best = int(np.argmax(weight))
@@ -180,8 +234,6 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
             continue
         area = float(area_per[inl].sum())
         if area < params.min_wall_area_m2:
-            if area < 0.25 * params.min_wall_area_m2:
-                break
             continue
         normal = np.array([n2[0], n2[1], 0.0])
         if c > 0:  # orient towards the scanner (the origin): n . 0 - c > 0

@@ -1,0 +1,142 @@
+"""Stable results: a scanner moved by up to 1 mm, or the points rounded to float32, give
+the same windows.
+
+A float32 position is what CloudCompare's sensor stores (about 5e-8 m off), and float32
+points are what it holds in memory, relative to the cloud's Global Shift. Neither should
+change what a user gets: the same windows, centres within 1 cm, and the same window
+label on at least 99.9 % of the points.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import glasscore
+from glasscore.io import read_sidecar_scanner
+from glasscore.physics.grid import snap_to_ladder
+from glasscore.physics.walls import _PairPool
+
+SAMPLE = Path(__file__).parents[2] / "sample_data" / "office" / "office.laz"
+CENTRE_TOL_M = 0.01
+MIN_SAME_LABEL = 0.999
+
+
+@pytest.fixture(scope="module")
+def office() -> tuple[glasscore.Scan, np.ndarray, glasscore.DetectionResult]:
+    scan = glasscore.read_scan(SAMPLE)
+    scanner = np.asarray(read_sidecar_scanner(SAMPLE), dtype=np.float64)
+    base = glasscore.detect(scan.points, scanner=scanner, intensity=scan.intensity)
+    assert len(base.windows) >= 3  # the sample's windows, or the test proves nothing
+    return scan, scanner, base
+
+
+def _assert_same(base: glasscore.DetectionResult, other: glasscore.DetectionResult) -> None:
+    assert len(other.windows) == len(base.windows)
+    centres = np.array([w.center for w in other.windows])
+    for w in base.windows:
+        d = np.linalg.norm(centres - w.center, axis=1)
+        j = int(np.argmin(d))
+        assert d[j] <= CENTRE_TOL_M, f"window {w.id} moved {d[j] * 100:.1f} cm"
+        assert other.windows[j].kind == w.kind
+    same = np.mean((base.window_id > 0) == (other.window_id > 0))
+    assert same >= MIN_SAME_LABEL
+
+
+_shift = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3))).map(np.array).filter(
+    lambda v: 0 < np.linalg.norm(v) <= 1.0)
+
+
+@settings(max_examples=3, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(shift_mm=_shift)
+def test_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(office, shift_mm):
+    scan, scanner, base = office
+    moved = glasscore.detect(scan.points, scanner=scanner + shift_mm / 1000.0,
+                             intensity=scan.intensity)
+    _assert_same(base, moved)
+
+
+def test_float32_sensor_position_gives_the_same_windows(office):
+    scan, scanner, base = office
+    as_sensor = scanner.astype(np.float32).astype(np.float64)
+    _assert_same(base, glasscore.detect(scan.points, scanner=as_sensor,
+                                        intensity=scan.intensity))
+
+
+def test_float32_points_give_the_same_windows(office):
+    scan, scanner, base = office
+    shift = np.floor(scan.points.min(axis=0))  # as CloudCompare's Global Shift
+    rounded = (scan.points - shift).astype(np.float32).astype(np.float64) + shift
+    assert not np.array_equal(rounded, scan.points)
+    _assert_same(base, glasscore.detect(rounded, scanner=scanner, intensity=scan.intensity))
+
+
+def test_auto_grid_snaps_to_a_ladder():
+    assert snap_to_ladder(0.1) == pytest.approx(0.1)
+    # 0.3 % apart, as a 1 mm move of the scanner changes the estimate on a coarse room
+    assert snap_to_ladder(1.5735) == snap_to_ladder(1.5683)
+    rungs = {snap_to_ladder(v) for v in np.geomspace(0.05, 2.0, 400)}
+    ratios = np.diff(np.log2(sorted(rungs)))
+    assert np.allclose(ratios, 1 / 16)
+
+
+def test_ransac_pairs_change_only_where_a_point_changed():
+    rng = np.random.default_rng(0)
+    alive = np.ones(5000, dtype=bool)
+    pool = _PairPool(np.arange(5000), np.random.default_rng(3))
+    a0, b0 = pool.alive_pairs(alive, 400)
+    alive[rng.choice(5000, 50, replace=False)] = False
+    a1, b1 = _PairPool(np.arange(5000), np.random.default_rng(3)).alive_pairs(alive, 400)
+    kept = alive[a0] & alive[b0]
+    # the pairs that survive are the same pairs, in the same order; only the few that
+    # lost a point are replaced
+    assert kept.sum() < 400
+    assert np.array_equal(a1[:kept.sum()], a0[kept])
+    assert np.array_equal(b1[:kept.sum()], b0[kept])
+    assert np.all(alive[a1] & alive[b1])
+    assert len(a1) == 400
+
+
+REAL_ROOM = Path(__file__).parents[2].parent / "shared" / "realdata" / "room_scan2.pcd"
+
+
+def _walls(points: np.ndarray, scanner: np.ndarray) -> list:
+    """The physics method's wall planes, found as :func:`detect_openings` finds them."""
+    from glasscore.params import get_preset
+    from glasscore.physics.method import find_walls, sample_normals
+    from glasscore.pipeline import project_for
+
+    p = get_preset("physics")
+    proj = project_for(points, scanner, p)
+    rows = np.arange(len(points))[proj.pixel >= 0]
+    step = float(np.sqrt(proj.deg_per_px * proj.deg_per_row)) / 2.0
+    return find_walls(points[rows] - scanner, sample_normals(points, scanner, proj,
+                                                            proj.pixel[rows]),
+                      params=p.openings, step_deg=step, n_total=int(proj.count.sum()))
+
+
+def test_a_real_rooms_walls_do_not_depend_on_a_millimetre():
+    """The wall search on a real room scan (coarse, half its points duplicates) found 3
+    to 6 walls as the scanner moved by under 1 mm, before its hypotheses stopped
+    depending on how many points were still unexplained, and before small walls got
+    hypotheses of their own (single points with their normals)."""
+    if not REAL_ROOM.is_file():
+        pytest.skip(f"shared real data not found at {REAL_ROOM}")
+    scan = glasscore.read_scan(REAL_ROOM)
+    base = _walls(scan.points, np.zeros(3))
+    assert len(base) >= 4
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        d = rng.normal(size=3)
+        d *= 0.001 * rng.uniform(0.3, 1.0) / np.linalg.norm(d)
+        moved = _walls(scan.points, d)
+        assert len(moved) == len(base)
+        for w in base:
+            match = [m for m in moved if float(m.normal @ w.normal) > np.cos(np.radians(1))
+                     and abs((m.c - m.normal @ d) - w.c) < 0.02]
+            assert match, f"wall c={w.c:.2f} n={np.round(w.normal, 3)} lost"
