@@ -426,7 +426,7 @@ def dask_client(*, workers: int, scheduler: str | None,
     if quiet:  # Dask logs every start and stop at INFO; the progress bar says enough
         logging.getLogger("distributed").setLevel(logging.ERROR)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, scheduler_kwargs={"dashboard": False},
+                      dashboard_address=":0", scheduler_kwargs={"dashboard": False},
                       silence_logs=logging.CRITICAL if quiet else logging.INFO,
                       memory_limit=memory_limit or "auto") as cluster, Client(cluster) as client:
         yield client

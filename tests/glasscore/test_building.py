@@ -357,3 +357,24 @@ def test_las_stations_by_gps_time_gaps(survey: Path, tmp_path: Path):
         assert entry["n_points"] == st["n_points"]
         assert np.linalg.norm(np.asarray(entry["scanner"]) - st["world"]) < 0.1
     assert any(len(w["seen_from"]) == 2 for w in doc["windows"])
+
+
+def test_a_second_run_at_the_same_time_gives_no_dashboard_warning():
+    """Two runs at once (or any program on Dask's dashboard port 8787) once printed
+    "UserWarning: Port 8787 is already in use" into the one-line error contract; the
+    local cluster now takes a free port for its (unused) dashboard."""
+    import socket
+
+    from glasscore import building
+
+    holder = socket.socket()
+    try:
+        holder.bind(("", 8787))
+        holder.listen()
+    except OSError:
+        pass  # someone holds it already: the same situation
+    try:
+        with building.dask_client(workers=1, scheduler=None, memory_limit=None) as client:
+            assert client.submit(sum, [1, 2]).result() == 3
+    finally:
+        holder.close()
