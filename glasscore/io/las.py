@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.checks import finite_bounds
-from glasscore.errors import InputFileError
+from glasscore.errors import InputFileError, OutputError
 from glasscore.io.atomic import atomic_path
 from glasscore.io.scan import LasSource, LasStations, Scan
 
@@ -106,6 +106,10 @@ def read_las(p: Path) -> Scan:
                 stations=stations if stations.ids is not None else None)
 
 
+#: Coordinate resolutions of written LAS files, finest first (the first that fits).
+LAS_SCALES = (1e-4, 1e-3, 1e-2, 0.1, 1.0)
+
+
 def _las_header(points: NDArray[np.float64], extra: Mapping[str, NDArray[Any]]) -> Any:
     bounds = finite_bounds(points)
     return _header_for(bounds, {name: np.asarray(v).dtype for name, v in extra.items()})
@@ -118,10 +122,19 @@ def _header_for(bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
     header = laspy.LasHeader(point_format=1, version="1.4")
     lo = bounds[0] if bounds is not None else np.zeros(3)
     header.offsets = np.floor(lo)
-    header.scales = np.array([1e-4, 1e-4, 1e-4])
-    span = (bounds[1] - lo) if bounds is not None else np.zeros(3)
-    if np.any(span / 1e-4 > 2**31 - 2):
-        header.scales = np.array([1e-3, 1e-3, 1e-3])
+    span = (bounds[1] - header.offsets) if bounds is not None else np.zeros(3)
+    # 0.1 mm where the extent allows (LAS stores int32 steps from the offset), else
+    # coarser, axis by axis
+    scales = []
+    for extent in span:
+        fits = [s for s in LAS_SCALES if extent / s <= 2**31 - 2]
+        if not fits:
+            raise OutputError(
+                f"the points span {extent:.3g} m along one axis, more than a LAS file can "
+                f"hold (2^31 steps of at most {LAS_SCALES[-1]} m); a corrupt coordinate in "
+                "the input is the likely cause")
+        scales.append(fits[0])
+    header.scales = np.array(scales)
     header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dt)
                            for name, dt in extra.items()])
     return header
@@ -254,9 +267,16 @@ def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
             sel = slice(None) if keep is None else keep[start:stop]
             block = pts[start:stop][sel]
             rec = laspy.ScaleAwarePointRecord.zeros(len(block), header=header)
+            bad = ~np.all(np.isfinite(block), axis=1)
+            if bad.any():
+                # LAS has no NaN: a point without coordinates (a PCD's invalid point)
+                # keeps its row, at the offset, flagged withheld ("do not use")
+                block = np.where(bad[:, None], header.offsets, block)
             rec.x = block[:, 0]
             rec.y = block[:, 1]
             rec.z = block[:, 2]
+            if bad.any():
+                rec.withheld = bad
             if intensity is not None:
                 rec.intensity = np.clip(np.asarray(intensity[start:stop])[sel] * 65535.0,
                                         0, 65535).astype(np.uint16)

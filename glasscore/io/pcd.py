@@ -82,10 +82,12 @@ def read_pcd(p: Path) -> Scan:
         raise InputFileError(f"{p.name!r}: unknown PCD DATA mode {mode!r}")
     if not {"x", "y", "z"} <= set(cols):
         raise InputFileError(f"{p.name!r}: PCD has no x, y, z fields")
-    pts = np.column_stack([np.asarray(cols[c], dtype=np.float64) for c in "xyz"])
+    with np.errstate(invalid="ignore"):  # signalling NaNs (invalid points) stay NaN
+        pts = np.column_stack([np.asarray(cols[c], dtype=np.float64) for c in "xyz"])
     intensity = None
     if "intensity" in cols:
-        intensity = unit_intensity(np.asarray(cols["intensity"], dtype=np.float64))
+        with np.errstate(invalid="ignore"):
+            intensity = unit_intensity(np.asarray(cols["intensity"], dtype=np.float64))
     scanner = None
     vp = meta.get("VIEWPOINT")
     if vp and len(vp) >= 3:
