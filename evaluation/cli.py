@@ -260,6 +260,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                                           "error: "),
               file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

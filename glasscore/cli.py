@@ -85,13 +85,49 @@ def _version() -> str:
         return __version__
 
 
+DETECT_EPILOG = f"""\
+preset:
+  {DEFAULT_PRESET} (ray evidence on wall planes) unless --preset names another; see
+  'glasscore presets'. Without any scanner position the scanner-free 'facade' preset
+  runs, with a warning.
+
+scanner position, looked up in this order:
+  1. --scanner X Y Z
+  2. the scan's pose in an E57 file
+  3. <stem>.scanner.txt beside the scan ('x y z')
+  4. an estimate from the points, used when it is sure (sigma <= 5 cm, at a scanner's
+     height above the ground)
+  5. none: the 'facade' preset runs; a preset named with --preset stops instead.
+  A position that does not explain the cloud (over 5 % of the points hidden behind
+  others from it: several stations merged) counts as none.
+
+outputs in --out:
+  windows.json          windows (corners, centre, normal, size, kind, evidence), the
+                        candidates, the settings and timings (glasscore.windows/1)
+  windows.obj           one quad per window
+  <stem>_glass.las      the cloud with glass_window_id, glass_score, glass_candidate_id
+  <stem>_glass.ply      the same as PLY
+  images/*.png          the method's images (variance, clahe, edges, contours)
+  <stem>_clean.las      with --clean: the labelled cloud without the ghost points
+  An existing non-empty --out is refused unless --overwrite; a failed run leaves none.
+
+exit status:
+  0 done; 2 bad input, settings or output folder (one 'error:' line on stderr);
+  130 interrupted (Ctrl-C), nothing written.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="glasscore", description="Find glass windows in laser scans.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     parser.add_argument("--version", action="version", version=f"glasscore {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    d = sub.add_parser("detect", help="detect windows in a scan and write the outputs")
+    d = sub.add_parser(
+        "detect", help="detect windows in a scan and write the outputs",
+        description="Find the glass windows of a scan, mark them in the cloud and write "
+                    "them as geometry.",
+        epilog=DETECT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("scan", type=Path, help="LAS/LAZ/E57/PLY/PCD/XYZ/ASC scan file")
     d.add_argument("--out", type=Path, required=True, help="output folder")
     d.add_argument("--scanner", type=float, nargs=3, metavar=("X", "Y", "Z"),
@@ -146,7 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=_run_detect)
 
     ps = sub.add_parser("presets", help="list presets and their settings")
-    ps.add_argument("name", nargs="?", help="show every setting of this preset")
+    ps.add_argument("name", nargs="?", help="show the settings of this preset, with their "
+                                            "units and meaning")
+    ps.add_argument("--all", action="store_true",
+                    help="also the settings that the preset's method does not use")
     ps.set_defaults(func=_run_presets)
 
     for ep in entry_points(group="glasscore.commands"):
@@ -423,22 +462,40 @@ def _summary(stream: TextIO, *, scan_name: str, n_points: int, result: Any,
 
 
 def _run_presets(args: argparse.Namespace) -> int:
+    from glasscore.params import PRESET_DOCS, SETTING_DOCS, used_names
+
     if args.name is None:
         for name in preset_names():
-            sys.stdout.write(f"{name}{' (default)' if name == DEFAULT_PRESET else ''}\n")
+            default = " (default)" if name == DEFAULT_PRESET else ""
+            sys.stdout.write(f"{name + default:<30} {PRESET_DOCS.get(name, '')}\n")
         return 0
     p = get_preset(args.name)
     values = to_dict(p)
-    for key in flat_names(p):
+    names = flat_names(p) if args.all else used_names(p)
+    rows = []
+    for key in names:
         sec, name = key.split(".")
-        sys.stdout.write(f"{key} = {values[sec][name]}\n")
+        unit, meaning = SETTING_DOCS.get(key, ("", ""))
+        rows.append((f"{key} = {values[sec][name]}", unit, meaning))
+    width = max(len(r[0]) for r in rows)
+    uwidth = max(len(r[1]) for r in rows)
+    out = [f"{a:<{width}}  {u:<{uwidth}}  {m}".rstrip() for a, u, m in rows]
+    hidden = len(flat_names(p)) - len(names)
+    if hidden:
+        out.append(f"# {hidden} more settings that the {p.pipeline.method.value} method does "
+                   f"not use: glasscore presets {args.name} --all")
+    sys.stdout.write("\n".join(out) + "\n")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``glasscore`` script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        sys.stderr.write("error: interrupted; no outputs were written\n")
+        return 130
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     if not args.verbose:

@@ -7,6 +7,9 @@ received, what was expected and which argument or file it concerns.
 
 from __future__ import annotations
 
+__all__ = ["Cancelled", "EmptyCloudError", "GlassError", "InputFileError", "OutputError",
+           "ParameterError", "ScannerPositionError"]
+
 
 class GlassError(Exception):
     """Root of all glasscore errors caused by input, settings or files."""

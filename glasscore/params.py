@@ -400,6 +400,16 @@ PRESETS: dict[str, Any] = {
     "facade": _facade,
 }
 DEFAULT_PRESET = "physics"
+#: One line per preset, for ``glasscore presets``.
+PRESET_DOCS: dict[str, str] = {
+    "physics": "walls as planes; windows where rays went through them, told apart as "
+               "glass, mirror or opening by their evidence",
+    "facade": "no scanner position: windows and doors as framed recesses and gaps in "
+              "the wall planes",
+    "thesis": "the thesis method with its §5.3 values: variance image, CLAHE, Canny, "
+              "contours, DBSCAN",
+    "thesis-wide-closing": "thesis, with §5.4.3's 13 x 13 square closing for noisy scenes",
+}
 
 
 def preset_names() -> list[str]:
@@ -529,3 +539,99 @@ def from_dict(data: Mapping[str, Mapping[str, Any]], /) -> Params:
     """Inverse of :func:`to_dict` (unknown names are refused)."""
     flat = {f"{sec}.{k}": v for sec, vals in data.items() for k, v in vals.items()}
     return with_overrides(Params(), flat)
+
+
+# ------------------------------------------------------------------------ descriptions
+#: Each setting's unit ("" where it has none) and one line of meaning, for
+#: ``glasscore presets NAME`` (a test checks that every setting has one).
+SETTING_DOCS: dict[str, tuple[str, str]] = {
+    "pipeline.method": ("", "the detector: contours (thesis), openings (physics), facade"),
+    "projection.deg_per_px": ("deg", "bin size of the azimuth/elevation grid (fixed grid)"),
+    "projection.auto_resolution": ("", "grid from the scan's own angular step instead"),
+    "projection.auto_points_per_px": ("points", "rays per bin the automatic grid aims at"),
+    "projection.separate_row_step": ("", "rows may step further than columns (ring lidar)"),
+    "image.scaling": ("", "variance to 8 bits: log or linear"),
+    "image.floor_m2": ("m^2", "variance scale of the log mapping, log1p(var / floor)"),
+    "clahe.clip_limit": ("", "CLAHE contrast limit"),
+    "clahe.tile_grid": ("tiles", "CLAHE tiles per image side"),
+    "canny.low": ("", "Canny lower hysteresis threshold"),
+    "canny.high": ("", "Canny upper hysteresis threshold"),
+    "closing.shape": ("", "closing kernel after Canny: plus or square"),
+    "closing.size_px": ("px", "closing kernel size (odd)"),
+    "contours.epsilon_frac": ("", "Douglas-Peucker tolerance, share of the perimeter"),
+    "contours.min_area_px": ("px^2", "contours smaller than this are dropped"),
+    "contours.angle_margin_deg": ("deg", "each of 4 corners within 90 +- this"),
+    "region.margin_px": ("px", "a candidate's box grows by this before its points are taken"),
+    "dbscan.eps_m": ("m", "DBSCAN neighbourhood radius"),
+    "dbscan.min_samples": ("points", "DBSCAN core-point count"),
+    "dbscan.voxel_m": ("m", "cluster voxel centroids of this size (0: every point)"),
+    "score.w_linearity": ("", "score weight of linearity"),
+    "score.w_planarity": ("", "score weight of planarity"),
+    "score.w_verticality": ("", "score weight of verticality"),
+    "score.w_sphericity": ("", "score weight of sphericity"),
+    "score.w_curvature": ("", "score weight of the change of curvature"),
+    "score.linearity_target": ("", "linearity that scores best"),
+    "score.min_score": ("", "clusters scoring less are no window"),
+    "label.grow_m": ("m", "points this far outside a window's rectangle still get its id"),
+    "label.slab_m": ("m", "... and this far from its plane"),
+    "openings.sample_points": ("points", "subsample the wall search runs on"),
+    "openings.ransac_iterations": ("", "plane hypotheses per round of the wall search"),
+    "openings.plane_tol_m": ("m", "a point within this of a plane supports it"),
+    "openings.max_planes": ("", "walls found at most"),
+    "openings.min_wall_area_m2": ("m^2", "smaller planes are no wall"),
+    "openings.min_wall_extent_m": ("m", "walls are at least this wide and tall"),
+    "openings.front_m": ("m", "a return this far before a wall is in front of it"),
+    "openings.behind_m": ("m", "a return this far behind a wall went through it"),
+    "openings.through_fraction": ("", "share of a bin's rays through the wall for 'through'"),
+    "openings.bridge_m": ("m", "pieces of one opening this far apart are joined"),
+    "openings.min_size_m": ("m", "openings are at least this wide and tall"),
+    "openings.min_fill": ("", "share of its box an opening's through bins fill"),
+    "openings.reflection_tol_m": ("m", "a ghost matches its mirrored surface within this"),
+    "openings.mirror_fraction": ("", "share of ghosts that makes an opening a mirror"),
+    "openings.glass_reflection_fraction": ("", "share of ghosts that is evidence of glass"),
+    "openings.glass_pane_fraction": ("", "share of pane returns that is evidence of glass"),
+    "openings.min_evidence_points": ("points", "returns needed before a test counts"),
+    "openings.seed": ("", "random seed of the subsample and the wall search"),
+    "openings.chance_test": ("", "reflections count only above the scan's chance rate"),
+    "openings.passage_rule": ("", "a door-high opening at the floor without pane is open"),
+    "openings.dim_returns": ("", "dim returns on the plane count as through"),
+    "openings.reveal_returns": ("", "returns in the reveal are pane evidence"),
+    "openings.dim_through": ("", "what is seen dimly through is glass evidence"),
+    "openings.later_echoes": ("", "later echoes behind the plane are pane evidence"),
+    "openings.outside_views": ("", "an opening onto nothing (sky) is glass"),
+    "openings.refine_edges": ("", "edges move to where the points behind end"),
+    "openings.split_frames": ("", "openings are split into panes at mullions and transoms"),
+    "openings.wide_ghost_search": ("", "ghosts also match in neighbouring bins"),
+    "facade.cell_m": ("m", "grid cell on the wall (0: twice the point spacing)"),
+    "facade.plane_tol_m": ("m", "half-thickness of the wall band at most"),
+    "facade.min_plane_tol_m": ("m", "... and at least"),
+    "facade.recess_max_m": ("m", "deepest surface behind a wall that is still its recess"),
+    "facade.wall_share": ("", "a cell is wall at this share of the local wall density"),
+    "facade.reference_m": ("m", "window over which the local wall density is taken"),
+    "facade.max_planes": ("", "walls found at most"),
+    "facade.min_wall_extent_m": ("m", "walls are at least this wide and tall"),
+    "facade.min_width_m": ("m", "windows are at least this wide"),
+    "facade.min_height_m": ("m", "... and this tall"),
+    "facade.max_width_m": ("m", "windows are at most this wide"),
+    "facade.max_height_m": ("m", "... and this tall"),
+    "facade.min_fill": ("", "share of its box a window fills"),
+    "facade.min_frame": ("", "share of the ring around a window that is wall"),
+    "facade.sample_points": ("points", "points sampled for normals and planes"),
+    "facade.seed": ("", "random seed of the sample"),
+}
+
+#: The sections each method reads; the others are shown by ``presets NAME --all``.
+#: The openings method draws its diagnostic variance/CLAHE/Canny images with ``image``,
+#: ``clahe``, ``canny`` and ``closing``, but nothing it finds depends on them.
+METHOD_SECTIONS: dict[Method, tuple[str, ...]] = {
+    Method.CONTOURS: ("pipeline", "projection", "image", "clahe", "canny", "closing",
+                      "contours", "region", "dbscan", "score", "label"),
+    Method.OPENINGS: ("pipeline", "projection", "region", "label", "openings"),
+    Method.FACADE: ("pipeline", "facade"),
+}
+
+
+def used_names(params: Params, /) -> list[str]:
+    """The dotted names of the settings ``params``' method reads."""
+    sections = METHOD_SECTIONS[params.pipeline.method]
+    return [n for n in flat_names(params) if n.split(".")[0] in sections]

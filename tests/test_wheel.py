@@ -24,7 +24,7 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> zipfile.ZipFile:
     src = tmp_path_factory.mktemp("src")
     for name in ("pyproject.toml", "README.md"):
         shutil.copy2(ROOT / name, src / name)
-    for name in ("glasscore", "evaluation", "plugin"):
+    for name in ("glasscore", "evaluation", "plugin", "sample_data"):
         shutil.copytree(ROOT / name, src / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     dist = tmp_path_factory.mktemp("dist")
@@ -50,7 +50,9 @@ def test_front_ends_and_evaluation_are_inside_the_namespace(wheel: zipfile.ZipFi
                  "glasscore/evaluation/suites/default.json", "glasscore/viewer/cli.py",
                  "glasscore/cloudcompare/plugin.py", "glasscore/cloudcompare/batch.py",
                  "glasscore/cloudcompare/icon.png", "glasscore/physics/walls.py",
-                 "glasscore/thesis/candidates.py", "glasscore/io/las.py"):
+                 "glasscore/thesis/candidates.py", "glasscore/io/las.py",
+                 "glasscore/sample_data/office/office.laz",
+                 "glasscore/sample_data/office/office.scanner.txt"):
         assert path in names, path
     # Every Python file of the three folders is in the wheel, under glasscore/.
     for folder, prefix in (("glasscore", "glasscore"), ("evaluation", "glasscore/evaluation"),
@@ -66,5 +68,5 @@ def test_entry_points_name_the_namespace(wheel: zipfile.ZipFile) -> None:
     text = wheel.read(f"{info}/entry_points.txt").decode()
     targets = [line.split("=", 1)[1].strip() for line in text.splitlines() if "=" in line]
     assert targets and all(t.startswith("glasscore.") for t in targets), targets
-    assert "glasscore.evaluation.cli:main" in targets
+    assert "glasscore.console:eval_main" in targets and "glasscore.console:main" in targets
     assert "glasscore.cloudcompare.plugin:GlassCorePlugin" in targets

@@ -229,3 +229,108 @@ def test_an_unwritable_out_is_refused_before_the_work_starts(tmp_path, capsys, m
     assert main(["detect", str(src), "--out", str(tmp_path / "ro" / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: cannot write into")
+
+
+# ---------------------------------------------------------------- a CLI that explains itself
+def test_detect_help_gives_the_default_lookup_order_outputs_and_exit_codes(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["detect", "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert "physics (ray evidence" in text  # the default preset
+    order = [text.index(s) for s in ("1. --scanner", "2. the scan's pose in an E57",
+                                     "3. <stem>.scanner.txt", "4. an estimate", "5. none")]
+    assert order == sorted(order)
+    for name in ("windows.json", "windows.obj", "_glass.las", "_glass.ply", "images/"):
+        assert name in text
+    assert "130 interrupted" in text and "2 bad input" in text
+
+
+def test_every_output_the_help_names_is_written(capsys, tmp_path):
+    """The help's list of outputs is the truth: each name in it is in a real --out."""
+    sample = Path(__file__).parents[2] / "sample_data" / "office" / "office.laz"
+    out = tmp_path / "out"
+    assert main(["detect", str(sample), "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    written = {p.name for p in out.iterdir()}
+    assert {"windows.json", "windows.obj", "office_glass.las", "office_glass.ply",
+            "images"} == written
+
+
+def test_presets_describes_each_setting_and_hides_the_unused(capsys):
+    from glasscore.params import SETTING_DOCS, flat_names, get_preset, used_names
+
+    assert set(SETTING_DOCS) == set(flat_names(get_preset("thesis")))  # every one described
+    code, out, _ = _run(["presets", "physics"], capsys)
+    assert code == 0
+    lines = out.splitlines()
+    shown = [ln.split(" = ")[0] for ln in lines if " = " in ln]
+    assert shown == used_names(get_preset("physics"))
+    assert "canny.high" not in shown and "openings.plane_tol_m" in shown
+    tol = next(ln for ln in lines if ln.startswith("openings.plane_tol_m = 0.04"))
+    assert " m " in tol and "plane" in tol
+    assert "--all" in lines[-1]
+    code, out, _ = _run(["presets", "physics", "--all"], capsys)
+    assert "canny.high = 20.0" in out and "--all" not in out
+    code, out, _ = _run(["presets"], capsys)
+    assert out.splitlines()[0].startswith("physics (default)")
+    assert all(len(ln.split(None, 1)) == 2 for ln in out.splitlines())  # each described
+
+
+def test_help_of_the_package_is_the_curated_api():
+    import pydoc
+
+    import glasscore
+    from glasscore import errors
+
+    text = pydoc.render_doc(glasscore, renderer=pydoc.plaintext)
+    assert "with_traceback" not in text  # no inherited Exception text
+    assert "sample_path" in text and "InputFileError" in text
+    for name in errors.__all__:  # every error class is exported
+        assert getattr(glasscore, name) is getattr(errors, name)
+    # every error a docstring of the package names exists
+    import re
+
+    named = set()
+    for mod in (glasscore.detect, glasscore.read_scan, glasscore.resolve_scanner,
+                glasscore.write_outputs, glasscore.get_preset, glasscore.with_overrides):
+        named |= set(re.findall(r"\b([A-Z]\w*Error)\b", mod.__doc__ or ""))
+    assert named and named <= set(errors.__all__)
+
+
+def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    snippet = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    proc = subprocess.run([sys.executable, "-c", snippet], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    kinds = [line.split()[0] for line in proc.stdout.splitlines()]
+    assert kinds and set(kinds) <= {"glass", "mirror", "opening"}
+
+
+@pytest.mark.parametrize("after_s", [0.3, 0.8, 1.5, 3.0])
+def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path, after_s):
+    """SIGINT while the imports load, while the scan is read and while it is detected.
+
+    A signal that lands before Python has installed its own handler (the first
+    milliseconds of the interpreter) kills the process by the signal, which a shell
+    reports as status 130 too, and writes nothing either."""
+    import signal
+    import time
+
+    sample = Path(__file__).parents[2] / "sample_data" / "hall" / "hall.laz"
+    out = tmp_path / "out"
+    script = "from glasscore.console import main; raise SystemExit(main())"
+    proc = subprocess.Popen([sys.executable, "-c", script, "detect", str(sample), "--out",
+                             str(out), "--no-progress"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip(f"the run finished before {after_s} s")
+    assert proc.returncode in (130, -signal.SIGINT), stderr
+    assert "Traceback" not in stderr
+    if proc.returncode == 130:
+        assert stderr.strip().splitlines()[-1].startswith("error: interrupted")
+    assert not out.exists()
