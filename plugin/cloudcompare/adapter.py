@@ -22,9 +22,11 @@ from __future__ import annotations
 
 import importlib
 import logging
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -32,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import Cancelled, GlassError
-from glasscore.io import unit_intensity
+from glasscore.io import read_sidecar_scanner, unit_intensity
 from glasscore.params import Method, Params, get_preset, with_overrides
 
 log = logging.getLogger(__name__)
@@ -178,6 +180,65 @@ def sensor_position(cloud: Any, /, *, pycc_module: ModuleType | None = None
         if pose is not None and np.all(np.isfinite(pose)):
             return local_to_global(cloud, pose[None, :])[0], f"metadata '{E57_POSE_KEY}'"
     return None, ""
+
+
+#: The name CloudCompare gives the group of entities read from one file
+#: (``FileIOFilter::LoadFromFile``: ``"%1 (%2)"`` of the file name and its folder).
+_LOADED_FROM = re.compile(r"^(?P<name>.+) \((?P<folder>.+)\)$")
+
+
+def loaded_file(cloud: Any, /) -> Path | None:
+    """The file ``cloud`` was read from, when CloudCompare tells it, else None.
+
+    CloudCompare names the group it puts a file's entities in after the file and its
+    folder, ``"scan.las (/data/site)"``; the cloud is a child of that group (or deeper,
+    for an E57's scans). The name is the only place the GUI's Python API gives the path.
+    """
+    node = cloud.getParent()
+    while node is not None:
+        m = _LOADED_FROM.match(str(node.getName()))
+        if m:
+            path = Path(m["folder"]) / m["name"]
+            if path.is_file():
+                return path
+        node = node.getParent()
+    return None
+
+
+HOW_TO_GIVE_A_POSITION = (
+    "To use the scanner position, select the cloud and create a sensor at the scanner "
+    "centre with Edit > Sensors > TLS/GBL > Create, or put a <name>.scanner.txt with "
+    "'x y z' beside the scan file and open it again, or open the scan from an E57 file "
+    "with scan poses.")
+
+
+def find_position(cloud: Any, points: NDArray[np.float64], /, *,
+                  pycc_module: ModuleType | None = None
+                  ) -> tuple[NDArray[np.float64] | None, str]:
+    """The scanner position of a cloud with none given, as ``glasscore detect`` finds
+    one: the TLS/GBL sensor or the ``E57_pose`` metadata, then the ``<stem>.scanner.txt``
+    beside the file the cloud was loaded from (:func:`loaded_file`), then the estimate
+    from the points (:func:`glasscore.station.reference_for`) when it is sure enough.
+
+    Returns the position (global coordinates) or None, and where it came from (or, when
+    None, why there is none). A sidecar that cannot be read raises ``GlassError``.
+    """
+    from glasscore.station import reference_for
+
+    found, source = sensor_position(cloud, pycc_module=pycc_module)
+    if found is not None:
+        return found, source
+    path = loaded_file(cloud)
+    if path is not None:
+        side = read_sidecar_scanner(path)
+        if side is not None:
+            return (np.asarray(side, dtype=np.float64),
+                    f"'{path.with_suffix('.scanner.txt').name}' beside {path.name}")
+    ref = reference_for(points, given=None, source="none")
+    if ref.position is not None:
+        return ref.position, f"the estimate from the points (sigma {ref.info['sigma_m']} m)"
+    return None, ("no TLS/GBL sensor, no 'E57_pose' metadata, no sidecar file, and "
+                  f"{ref.why_none or 'no estimate'}")
 
 
 def make_params(preset: str, overrides: Mapping[str, Any] | None = None, /) -> Params:
@@ -351,7 +412,9 @@ def run_on_cloud(cloud: Any, *, preset: str, overrides: Mapping[str, Any] | None
                  scanner: Sequence[float] | NDArray[Any] | None = None,
                  progress: ProgressCallback | None = None,
                  pycc_module: ModuleType | None = None,
-                 detect: DetectFn | None = None) -> CloudSummary:
+                 detect: DetectFn | None = None,
+                 facade_fallback: bool = False,
+                 how_to: str = HOW_TO_GIVE_A_POSITION) -> CloudSummary:
     """Detect glass windows on one ``ccPointCloud`` and mark them in CloudCompare.
 
     Parameters
@@ -372,6 +435,13 @@ def run_on_cloud(cloud: Any, *, preset: str, overrides: Mapping[str, Any] | None
         The ``pycc`` module (tests pass a stand-in); imported when omitted.
     detect : callable, optional
         Replaces :func:`glasscore.detect` (tests only).
+    facade_fallback : bool
+        With no position to be had (:func:`find_position`), run the scanner-free preset
+        ``facade`` with a Console warning, as ``glasscore detect`` does when no preset
+        is named. False: stop with an error that says how to give a position.
+    how_to : str
+        How to give a position, for the warning or the error (the batch script names
+        its ``--scanner``).
 
     Returns
     -------
@@ -392,6 +462,7 @@ def run_on_cloud(cloud: Any, *, preset: str, overrides: Mapping[str, Any] | None
     except GlassError as exc:
         return fail(str(exc))
 
+    points = cloud_points(cloud)
     position: NDArray[np.float64] | None
     if params.pipeline.method is Method.FACADE:
         position, source = None, "none (the scanner-free method)"
@@ -399,18 +470,21 @@ def run_on_cloud(cloud: Any, *, preset: str, overrides: Mapping[str, Any] | None
         position = np.asarray(scanner, dtype=np.float64).reshape(3)
         source = "given position"
     else:
-        found, source = sensor_position(cloud, pycc_module=pycc)
-        if found is None:
-            return fail(
-                "the scan has no scanner position (no TLS/GBL sensor child and no "
-                f"'{E57_POSE_KEY}' metadata). Give one: open the scan from an E57 file "
-                "with scan poses, or select the cloud and add a sensor with Edit > Sensors "
-                "> Ground-Based Lidar > Create (position = scanner centre), or run the "
-                "batch script with --scanner X Y Z or a <name>.scanner.txt ('x y z') "
-                "beside the file; or choose the scanner-free preset 'facade'.")
-        position = found
+        try:
+            position, source = find_position(cloud, points, pycc_module=pycc)
+        except GlassError as exc:
+            return fail(str(exc))
+        if position is None and facade_fallback:
+            pycc.ccLog.Warning(
+                f"{tag} no scanner position ({source}); running the scanner-free method "
+                f"(preset 'facade'). {how_to}")
+            params = make_params("facade", overrides)
+            preset, source = "facade", "none (the scanner-free method)"
+        elif position is None:
+            return fail(f"the scan has no scanner position ({source}). "
+                        f"{how_to} Or choose the scanner-free preset "
+                        "'facade'.")
 
-    points = cloud_points(cloud)
     intensity = find_intensity(cloud)
     run = detect or _default_detect()
     t0 = time.perf_counter()
@@ -437,11 +511,19 @@ def run_on_cloud(cloud: Any, *, preset: str, overrides: Mapping[str, Any] | None
         f"({n_accepted} accepted), {n_labelled} of {summary.n_points} points marked, "
         f"preset '{preset}', scanner from {source}, {seconds:.1f} s")
     log.info("%s %d windows in %.2f s", tag, summary.n_windows, seconds)
-    app = pycc.GetInstance()
-    redraw = getattr(app, "redrawAll", None)  # GUI instance only
-    if redraw is not None:
-        redraw()
+    refresh_gui(pycc)
     return summary
+
+
+def refresh_gui(pycc: ModuleType, /) -> None:
+    """Redraw the 3D views and refresh the Properties panel (GUI only): CloudCompare
+    otherwise shows the new scalar fields only once another entity is clicked.
+    ``updateUI`` is ``MainWindow::updateUI``, which ends in ``updatePropertiesView``."""
+    app = pycc.GetInstance()
+    for name in ("updateUI", "redrawAll"):
+        call = getattr(app, name, None)  # the command-line interface has neither
+        if call is not None:
+            call()
 
 
 def point_clouds(entities: Sequence[Any], /, *, pycc_module: ModuleType) -> list[Any]:
@@ -451,7 +533,8 @@ def point_clouds(entities: Sequence[Any], /, *, pycc_module: ModuleType) -> list
 
 def run_on_selection(*, preset: str, overrides: Mapping[str, Any] | None = None,
                      pycc_module: ModuleType | None = None,
-                     detect: DetectFn | None = None) -> list[CloudSummary]:
+                     detect: DetectFn | None = None,
+                     facade_fallback: bool = False) -> list[CloudSummary]:
     """The GUI action: :func:`run_on_cloud` on every selected point cloud, with a
     progress dialog whose Cancel button stops the current cloud cleanly."""
     pycc = _import_pycc(pycc_module)
@@ -464,7 +547,8 @@ def run_on_selection(*, preset: str, overrides: Mapping[str, Any] | None = None,
     for cloud in clouds:
         with DialogProgress(pycc, title=f"Glass windows: {cloud.getName()}") as progress:
             summary = run_on_cloud(cloud, preset=preset, overrides=overrides,
-                                   progress=progress, pycc_module=pycc, detect=detect)
+                                   progress=progress, pycc_module=pycc, detect=detect,
+                                   facade_fallback=facade_fallback)
         summaries.append(summary)
         if summary.status == "cancelled":
             break

@@ -39,8 +39,9 @@ class GlassCorePlugin(pycc.PythonPluginInterface):
         ]
 
     def detect_default(self) -> list[CloudSummary]:
-        """Run the default preset on every selected point cloud."""
-        return run_on_selection(preset=DEFAULT_PRESET, pycc_module=pycc)
+        """Run the default preset on every selected point cloud; on a cloud with no
+        scanner position to be found, the scanner-free preset ``facade``."""
+        return run_on_selection(preset=DEFAULT_PRESET, pycc_module=pycc, facade_fallback=True)
 
     def detect_thesis(self) -> list[CloudSummary]:
         """Run the ``thesis`` preset (§5.3 values) on every selected point cloud."""

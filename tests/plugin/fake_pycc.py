@@ -21,6 +21,7 @@ Use :func:`make_pycc` to get a fresh module (no state shared between tests):
 from __future__ import annotations
 
 import enum
+import json
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -50,6 +51,21 @@ def make_pycc(*, sf_api: str = "both", mode: str = "gui") -> types.ModuleType:
     mod.__file__ = __file__
     log: list[tuple[str, str]] = []
     uid = iter(range(1, 1 << 30))
+
+    def _typed(fn: str, *checks: tuple[Any, Any]) -> None:
+        """pybind11's overload check: a wrong argument type is a TypeError."""
+        for value, kinds in checks:
+            if not isinstance(value, kinds) or (kinds is str and isinstance(value, bool)):
+                raise TypeError(f"{fn}(): incompatible function arguments")
+
+    def _write_entity(entity: Any, path: Path) -> None:
+        """What a save keeps, as text (the real BIN is binary): name, points, fields,
+        children."""
+        fields = [entity.getScalarFieldName(i) for i in range(entity.getNumberOfScalarFields())]
+        kids = [entity.getChild(i).getName() for i in range(entity.getChildrenNumber())]
+        path.write_text(json.dumps({"name": entity.getName(), "n_points": entity.size(),
+                                    "fields": fields, "children": kids}))
+        mod._saved.append(str(path))
 
     # ---------------------------------------------------------------- cccorelib vectors
     class CCVector3:
@@ -588,6 +604,7 @@ def make_pycc(*, sf_api: str = "both", mode: str = "gui") -> types.ModuleType:
             self._db = ccHObject("DB root")
             self._selected: list[ccHObject] = []
             self._redraws = 0
+            self._ui_updates = 0
             self._added: list[ccHObject] = []
             self._removed: list[ccHObject] = []
 
@@ -628,7 +645,7 @@ def make_pycc(*, sf_api: str = "both", mode: str = "gui") -> types.ModuleType:
             self._redraws += 1
 
         def updateUI(self) -> None:
-            pass
+            self._ui_updates += 1
 
         def freezeUI(self, state: bool) -> None:
             pass
@@ -673,16 +690,48 @@ def make_pycc(*, sf_api: str = "both", mode: str = "gui") -> types.ModuleType:
 
         def exportEntity(self, entityDesc: CLEntityDesc, suffix: str = "",
                          outputFilename: str | None = None, options: Any = 0) -> str:
-            name = self.getExportFilename(entityDesc, suffix=suffix,
-                                          baseOutputFilename=outputFilename)
-            self._exported.append((entityDesc, suffix, name))
-            return ""  # like CloudCompare: an empty error string means success
+            # The real build (pycc-api.txt, checked 2026-12-14) rejects every argument
+            # list, the CLCloudDesc from clouds() included; so does the stand-in.
+            raise TypeError(
+                "exportEntity(): incompatible function arguments. The following argument "
+                "types are supported:\n    1. (self: pycc_runtime.ccCommandLineInterface, "
+                "entityDesc: pycc_runtime.CLEntityDesc, suffix: QString = '', "
+                "outputFilename: QString = None, options: QFlags<...> = 0) -> QString")
 
         def saveCloud(self, suffix: str = "", allAtOnce: bool = False,
                       allAtOnceFileName: str | None = None) -> bool:
+            # as observed: every loaded cloud, <name>_<suffix>_<timestamp>.bin in the
+            # working folder; a CLCloudDesc as first argument is a type error
+            _typed("saveCloud", (suffix, str), (allAtOnce, bool),
+                   (allAtOnceFileName, (str, type(None))))
             for desc in self._clouds:
-                self.exportEntity(desc, suffix)
+                name = f"{desc.pc.getName()}_{suffix}_2026-12-14_10h00_00_000.bin"
+                _write_entity(desc.pc, Path.cwd() / name)
+                self._exported.append((desc, suffix, name))
             return True
+
+    class FileIOFilter:
+        class LoadParameters:
+            pass
+
+        class SaveParameters:
+            pass
+
+        @staticmethod
+        def SaveToFile(entities: Any, filename: str, parameters: Any,
+                       fileFileter: str = "") -> None:
+            _typed("SaveToFile", (entities, ccHObject), (filename, str),
+                   (parameters, FileIOFilter.SaveParameters), (fileFileter, str))
+            path = Path(filename)
+            if fileFileter not in ("", "CloudCompare entities (*.bin)"):
+                ccLog.Error(f"[I/O] No filter for '{fileFileter}'")
+                return
+            if not path.parent.is_dir():
+                # CloudCompare reports a failed save in the Console; the binding
+                # returns nothing either way
+                ccLog.Error(f"[I/O] An error occurred while saving '{path.name}'")
+                return
+            _write_entity(entities, path)
 
     gui = ccPythonInstance() if mode == "gui" else None
     cmd = ccCommandLineInterface()
@@ -700,13 +749,15 @@ def make_pycc(*, sf_api: str = "both", mode: str = "gui") -> types.ModuleType:
         pass
 
     for name, obj in list(locals().items()):
-        if name in ("mod", "log", "uid", "gui", "cmd", "sf_api", "mode", "name", "obj"):
+        if name in ("mod", "log", "uid", "gui", "cmd", "sf_api", "mode", "name", "obj",
+                    "_typed", "_write_entity"):
             continue
         setattr(mod, name, obj)
     mod.PointCoordinateType = np.dtype("float32")
     mod.ScalarType = np.dtype("float64")
     mod.DP_PARENT_OF_OTHER = DEPENDENCY_FLAGS.DP_PARENT_OF_OTHER
     mod._log = log
+    mod._saved = []
     mod._sf_api = sf_api
     mod._mode = mode
     return mod
@@ -735,6 +786,17 @@ def make_cloud(pycc: types.ModuleType, local_xyz: np.ndarray, /, *, name: str = 
         sensor.setRigidTransformation(mat)
         cloud.addChild(sensor)
     return cloud
+
+
+def load_as_from_file(pycc: types.ModuleType, cloud: Any, path: Path, /) -> Any:
+    """Put ``cloud`` in the DB tree as CloudCompare does for a file it opened: under a
+    group named ``"<file name> (<absolute folder>)"`` (``FileIOFilter::LoadFromFile``)."""
+    group = pycc.ccHObject(f"{path.name} ({path.resolve().parent})")
+    group.addChild(cloud)
+    app = pycc.GetInstance()
+    if hasattr(app, "addToDB"):
+        app.addToDB(group)
+    return group
 
 
 def read_field(cloud: Any, name: str, /) -> np.ndarray:

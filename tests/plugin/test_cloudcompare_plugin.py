@@ -7,6 +7,7 @@ synthetic scan and checks that the plugin's scalar fields are exactly glasscore'
 from __future__ import annotations
 
 import importlib
+import json
 import re
 import runpy
 import subprocess
@@ -25,7 +26,14 @@ from glasscore.errors import Cancelled
 from glasscore.params import get_preset, with_overrides
 from glasscore.result import Candidate, DetectionResult, Window
 from tests.glasscore.synthetic import scan_hole_room
-from tests.plugin.fake_pycc import SF_APIS, make_cloud, make_pycc, read_field, snapshot
+from tests.plugin.fake_pycc import (
+    SF_APIS,
+    load_as_from_file,
+    make_cloud,
+    make_pycc,
+    read_field,
+    snapshot,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 #: settings under which the small synthetic room yields a window (coarse grid, few points)
@@ -256,8 +264,8 @@ def test_missing_scanner_logs_an_error_and_changes_nothing() -> None:
 
     assert summary.status == "error" and detect.calls == []
     error, = _errors(pycc)
-    assert "no scanner position" in error and "Ground-Based Lidar" in error
-    assert "--scanner" in error and "facade" in error and snapshot(cloud) == before
+    assert "no scanner position" in error and "Edit > Sensors > TLS/GBL > Create" in error
+    assert "scanner.txt" in error and "facade" in error and snapshot(cloud) == before
 
 
 def test_the_facade_preset_runs_without_any_scanner_position() -> None:
@@ -270,6 +278,61 @@ def test_the_facade_preset_runs_without_any_scanner_position() -> None:
     assert summary.status == "ok" and summary.scanner is None
     assert len(detect.calls) == 1 and detect.calls[0]["scanner"] is None
     assert _errors(pycc) == []
+
+
+def test_gui_uses_the_sidecar_beside_the_file_the_cloud_came_from(tmp_path: Path) -> None:
+    pycc = make_pycc()
+    cloud = make_cloud(pycc, np.random.default_rng(2).uniform(-5, 5, (200, 3)),
+                       shift=(-100.0, 0.0, 0.0))
+    (tmp_path / "room.las").write_bytes(b"")  # only its name and folder matter here
+    (tmp_path / "room.scanner.txt").write_text("101.5 2.5 1.25\n")
+    load_as_from_file(pycc, cloud, tmp_path / "room.las")
+    detect = RecordingDetect(lambda p: _result(len(p), []))
+
+    summary = adapter.run_on_cloud(cloud, preset="thesis", pycc_module=pycc, detect=detect)
+
+    assert summary.status == "ok" and _errors(pycc) == []
+    np.testing.assert_array_equal(detect.calls[0]["scanner"], [101.5, 2.5, 1.25])
+    assert "room.scanner.txt" in pycc._log[-1][1]
+
+
+def test_gui_estimates_the_position_when_nothing_gives_it(scene: Any) -> None:
+    pycc = make_pycc()
+    pts, s = scene
+    cloud = make_cloud(pycc, pts.astype(np.float32), name="bare")
+    detect = RecordingDetect(lambda p: _result(len(p), []))
+
+    summary = adapter.run_on_cloud(cloud, preset="physics", pycc_module=pycc, detect=detect)
+
+    assert summary.status == "ok"
+    assert np.linalg.norm(detect.calls[0]["scanner"] - s) < 0.1
+    assert "estimate" in pycc._log[-1][1]
+
+
+def test_default_action_runs_the_scanner_free_method_when_no_position_is_found(
+        plugin_module: Any) -> None:
+    pycc = sys.modules["pycc"]
+    cloud = make_cloud(pycc, np.random.default_rng(2).uniform(-5, 5, (300, 3)))
+    pycc.GetInstance().setSelectedInDB(cloud, True)
+
+    summary, = plugin_module.GlassCorePlugin().detect_default()
+
+    assert summary.status == "ok" and summary.scanner is None and _errors(pycc) == []
+    warning = next(m for lvl, m in pycc._log if lvl == "Warning")
+    assert "scanner-free" in warning and "Edit > Sensors > TLS/GBL > Create" in warning
+    # the thesis action, a named preset, stops instead
+    summary, = plugin_module.GlassCorePlugin().detect_thesis()
+    assert summary.status == "error" and "no scanner position" in _errors(pycc)[-1]
+
+
+def test_properties_panel_is_refreshed_after_writing() -> None:
+    pycc = make_pycc()
+    cloud = make_cloud(pycc, np.zeros((50, 3)), scanner_local=(1, 1, 1))
+    detect = RecordingDetect(lambda p: _result(len(p), [(1, QUAD, 0.5)]))
+    app = pycc.GetInstance()
+    assert app._ui_updates == 0
+    adapter.run_on_cloud(cloud, preset="thesis", pycc_module=pycc, detect=detect)
+    assert app._ui_updates == 1  # MainWindow::updateUI -> updatePropertiesView
 
 
 def test_e57_pose_metadata_is_used_when_there_is_no_sensor() -> None:
@@ -429,7 +492,7 @@ def test_batch_script_runs_under_cloudcompare(monkeypatch: pytest.MonkeyPatch,
     with_sensor = _cloud_from_global(pycc, pts, s)
     bare = make_cloud(pycc, pts.astype(np.float32), name="bare")
     (tmp_path / "room2.scanner.txt").write_text(" ".join(map(str, s)) + "\n")
-    cmd = _cmdline_with(pycc, tmp_path, {"room1.e57": with_sensor, "room2.ply": bare})
+    _cmdline_with(pycc, tmp_path, {"room1.e57": with_sensor, "room2.ply": bare})
     monkeypatch.setitem(sys.modules, "pycc", pycc)
     argv = ["/usr/bin/CloudCompare", "--preset", "thesis"]
     for item in FAST.items():
@@ -442,8 +505,9 @@ def test_batch_script_runs_under_cloudcompare(monkeypatch: pytest.MonkeyPatch,
     want = glasscore.detect(_global_of(bare), scanner=s, params=params)
     for cloud in (with_sensor, bare):
         np.testing.assert_array_equal(read_field(cloud, "glass_window_id"), want.window_id)
-    assert [(d.basename, suffix) for d, suffix, _ in cmd._exported] == [
-        ("room1", "glass"), ("room2", "glass")]
+    assert pycc._saved == [str(tmp_path / "room1_glass.bin"), str(tmp_path / "room2_glass.bin")]
+    saved = json.loads((tmp_path / "room2_glass.bin").read_text())
+    assert set(adapter.FIELDS) <= set(saved["fields"])
     assert _errors(pycc) == []
 
 
@@ -458,16 +522,96 @@ def test_batch_scanner_precedence_and_failures(tmp_path: Path) -> None:
     cmd = _cmdline_with(pycc, tmp_path, {"a.e57": sensor, "b.las": sidecar, "c.ply": nothing})
     detect = RecordingDetect(lambda p: _result(len(p), []))
 
-    assert batch.main(["--suffix", "win"], pycc_module=pycc, detect=detect) == 1
+    assert batch.main(["--suffix", "win", "--preset", "thesis"], pycc_module=pycc,
+                      detect=detect) == 1
     np.testing.assert_array_equal([c["scanner"] for c in detect.calls], [[1, 1, 1], [5, 6, 7]])
-    assert [d.basename for d, _, _ in cmd._exported] == ["a", "b"]
-    assert any("'nothing'" in m and "no scanner position" in m for m in _errors(pycc))
+    assert pycc._saved == [str(tmp_path / "a_win.bin"), str(tmp_path / "b_win.bin")]
+    error, = _errors(pycc)
+    assert "'nothing'" in error and "no scanner position" in error and "--scanner" in error
 
     detect.calls.clear()
     assert batch.main(["--scanner", "9", "9", "9", "--no-save"], pycc_module=pycc,
                       detect=detect) == 0
     np.testing.assert_array_equal([c["scanner"] for c in detect.calls], [[9, 9, 9]] * 3)
-    assert len(cmd._exported) == 2  # --no-save saved nothing more
+    assert len(pycc._saved) == 2  # --no-save saved nothing more
+    assert cmd is pycc.GetCmdLineInstance()
+
+
+def test_batch_without_a_preset_runs_the_scanner_free_method_where_no_position_is(
+        tmp_path: Path) -> None:
+    from glasscore.cloudcompare import batch
+
+    pycc = make_pycc(mode="cmdline")
+    _cmdline_with(pycc, tmp_path, {"c.ply": make_cloud(pycc, np.random.default_rng(4).uniform(
+        -5, 5, (300, 3)), name="nothing")})
+    detect = RecordingDetect(lambda p: _result(len(p), []))
+    assert batch.main([], pycc_module=pycc, detect=detect) == 0
+    assert detect.calls[0]["scanner"] is None
+    assert detect.calls[0]["params"].pipeline.method.value == "facade"
+    assert any("scanner-free" in m for lvl, m in pycc._log if lvl == "Warning")
+
+
+def test_batch_never_overwrites_unasked_and_checks_before_running(tmp_path: Path) -> None:
+    from glasscore.cloudcompare import batch
+
+    pycc = make_pycc(mode="cmdline")
+    _cmdline_with(pycc, tmp_path, {"a.e57": make_cloud(pycc, np.zeros((20, 3)),
+                                                       scanner_local=(1, 1, 1))})
+    (tmp_path / "a_glass.bin").write_text("the user's earlier result")
+    detect = RecordingDetect(lambda p: _result(len(p), []))
+
+    assert batch.main([], pycc_module=pycc, detect=detect) == 1
+    assert detect.calls == [] and (tmp_path / "a_glass.bin").read_text() == (
+        "the user's earlier result")
+    error, = _errors(pycc)
+    assert "exists" in error and "--overwrite" in error
+
+    assert batch.main(["--overwrite"], pycc_module=pycc, detect=detect) == 0
+    assert json.loads((tmp_path / "a_glass.bin").read_text())["name"] == "scan"
+
+
+def test_a_failed_save_is_one_console_error(tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where SaveToFile fails, exportEntity is tried; the stand-in rejects it as the real
+    build does, and the cloud is reported once, with no file left."""
+    from glasscore.cloudcompare import batch
+
+    pycc = make_pycc(mode="cmdline")
+    _cmdline_with(pycc, tmp_path, {"a.e57": make_cloud(pycc, np.zeros((20, 3)),
+                                                       scanner_local=(1, 1, 1))})
+
+    def broken(*args: Any, **kwargs: Any) -> None:
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(pycc.FileIOFilter, "SaveToFile", staticmethod(broken))
+    detect = RecordingDetect(lambda p: _result(len(p), []))
+    assert batch.main([], pycc_module=pycc, detect=detect) == 1
+    error, = _errors(pycc)
+    assert "could not be saved" in error and "disk full" in error and "exportEntity" in error
+    assert "\n" not in error and not (tmp_path / "a_glass.bin").exists()
+
+
+def test_stand_in_rejects_what_the_real_build_rejects(tmp_path: Path) -> None:
+    pycc = make_pycc(mode="cmdline")
+    cloud = make_cloud(pycc, np.zeros((5, 3)))
+    cmd = _cmdline_with(pycc, tmp_path, {"a.ply": cloud})
+    desc = cmd.clouds()[0]
+    for args in [(desc,), (desc, "glass"), (desc, "glass", str(tmp_path / "x"))]:
+        with pytest.raises(TypeError, match="incompatible function arguments"):
+            cmd.exportEntity(*args)
+    with pytest.raises(TypeError):
+        cmd.saveCloud(desc)  # its first argument is the suffix
+    with pytest.raises(TypeError):
+        pycc.FileIOFilter.SaveToFile(cloud, tmp_path / "a.bin", pycc.FileIOFilter.SaveParameters())
+    pycc.FileIOFilter.SaveToFile(cloud, str(tmp_path / "a.bin"),
+                                 pycc.FileIOFilter.SaveParameters(), batch_filter())
+    assert (tmp_path / "a.bin").is_file()
+
+
+def batch_filter() -> str:
+    from glasscore.cloudcompare import batch
+
+    return batch.BIN_FILTER
 
 
 def test_batch_without_clouds_or_with_bad_options(tmp_path: Path) -> None:
@@ -520,6 +664,7 @@ FAKE_TO_LISTED = {
     "ccPythonInstance": "pycc.ccPythonInstance",
     "ccCommandLineInterface": "pycc.ccCommandLineInterface",
     "CLEntityDesc": "pycc.CLEntityDesc", "CLCloudDesc": "pycc.CLCloudDesc",
+    "FileIOFilter": "pycc.FileIOFilter",
     "CCVector3": "cccorelib.CCVector3",
 }
 
