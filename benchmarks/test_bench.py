@@ -151,7 +151,7 @@ def test_stage_openings(state: SizeState, timed: Any) -> None:
     scan = state.points()
     pts, s, p = scan.points, state.scan.scanner, get_preset("physics")
     proj = state.cache.get("proj-physics") or project_for(pts, s, p)
-    openings, walls, _ = timed("openings", lambda: detect_openings(
+    openings, walls, _, _ = timed("openings", lambda: detect_openings(
         pts, s, proj, params=p.openings, intensity=scan.intensity), row="physics")
     assert len(walls) >= 1
     assert len(openings) >= 1

@@ -512,6 +512,44 @@ def _draw_quad(img: NDArray[np.uint8], corners: NDArray[np.float64], scanner: Ar
                               lineType=cv2.LINE_AA)
 
 
+#: Overlays are drawn at least this wide: the detector's grid is often a few hundred
+#: bins across (a coarse real scan: 230), where labels one bin apart would collide.
+OVERLAY_MIN_WIDTH = 1600
+
+
+def overlay_scale(width: int, /) -> int:
+    """The whole factor an overlay of a ``width``-bin image is enlarged by."""
+    return max(1, int(np.ceil(OVERLAY_MIN_WIDTH / max(width, 1))))
+
+
+class _Labels:
+    """Text placed so that no two labels overlap: each goes where asked, or as little
+    below it as it takes to clear the labels placed before it."""
+
+    def __init__(self, img: NDArray[np.uint8], scale: float, thickness: int) -> None:
+        self.img, self.scale, self.thickness = img, scale, thickness
+        self.boxes: list[tuple[int, int, int, int]] = []
+
+    def put(self, text: str, x: int, y: int, colour: tuple[int, int, int]) -> None:
+        import cv2
+
+        (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, self.scale,
+                                         self.thickness)
+        h = th + base + 2
+        x = int(np.clip(x, 0, max(self.img.shape[1] - tw - 1, 0)))
+        y = max(int(y), th + 1)
+        for _ in range(40):
+            box = (x, y - th - 1, x + tw, y + base + 1)
+            if not any(box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3]
+                       for o in self.boxes):
+                break
+            y += h
+        self.boxes.append((x, y - th - 1, x + tw, y + base + 1))
+        cv2.rectangle(self.img, (x - 1, y - th - 2), (x + tw + 1, y + base), (0, 0, 0), -1)
+        cv2.putText(self.img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, self.scale, colour,
+                    self.thickness, cv2.LINE_AA)
+
+
 def overlay_image(base: NDArray[np.uint8] | None, score: SceneScore, detections: DetectionSet,
                   /) -> NDArray[np.uint8]:
     """The contour image with the truth rectangles (and glass claims) drawn into it.
@@ -526,9 +564,10 @@ def overlay_image(base: NDArray[np.uint8] | None, score: SceneScore, detections:
 
     Returns
     -------
-    ndarray of shape (H + L, W, 3), uint8, BGR
-        Rows ``0..H-1`` are the image (same pixel grid as ``contours.png``), the last
-        ``L`` rows a colour legend.
+    ndarray of shape (k H + L, k W, 3), uint8, BGR
+        Rows ``0..kH-1`` are the image enlarged ``k = overlay_scale(W)`` times (pixel
+        ``(c, r)`` of ``contours.png`` covers ``k x k`` pixels here), so the labels can
+        be read and do not overlap; the last ``L`` rows are a colour legend.
     """
     import cv2
 
@@ -543,18 +582,26 @@ def overlay_image(base: NDArray[np.uint8] | None, score: SceneScore, detections:
     else:
         img = np.asarray(base.copy() if base.ndim == 3 else
                          cv2.cvtColor(base, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+    k = overlay_scale(img.shape[1])
+    if k > 1:
+        img = np.ascontiguousarray(np.repeat(np.repeat(img, k, axis=0), k, axis=1))
     scanner = detections.scanner
-    dpp = (detections.deg_per_px, detections.deg_per_px_el)
+    # bin c spans columns [c, c + 1) of the grid, [k c, k c + k) here
+    dpp = (detections.deg_per_px / k, (detections.deg_per_px_el or detections.deg_per_px) / k)
+
+    def project(pts: NDArray[np.float64]) -> NDArray[np.float64]:
+        return project_to_image(pts, scanner, *dpp)
+
     thick = max(1, round(min(img.shape[:2]) / 600))
+    labels = _Labels(img, 0.45, 1)
     primary = score.thresholds[PRIMARY_IOU]
     fp_reason = {f.detection_id: f.reason for f in primary.false_positives}
     for det in detections.glass_claims:
-        _draw_quad(img, det.corners, scanner, dpp, _CYAN, 1)
-        c, row = project_to_image(det.corners, scanner, *dpp).max(axis=0)
+        _draw_quad(img, det.corners, scanner, dpp, _CYAN, thick)
+        c, row = project(det.corners).max(axis=0)
         text = f"D{det.id} {det.score:.2f}" + (f" FP {fp_reason[det.id]}"
                                               if det.id in fp_reason else "")
-        cv2.putText(img, text, (int(c) + 3, int(row)), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.35 * thick, _CYAN, 1, cv2.LINE_AA)
+        labels.put(text, int(c) + 3, int(row), _CYAN)
     matched = {m.region_id for m in primary.matches}
     for r in score.truth.regions:
         if r.kind == "mirror":
@@ -566,9 +613,8 @@ def overlay_image(base: NDArray[np.uint8] | None, score: SceneScore, detections:
         else:
             colour, label = _RED, f"T{r.id} MISSED"
         _draw_quad(img, r.rect.corners, scanner, dpp, colour, thick + 1)
-        c, row = project_to_image(r.rect.corners, scanner, *dpp).min(axis=0)
-        cv2.putText(img, label, (int(c), max(12, int(row) - 4)), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4 * thick, colour, thick, cv2.LINE_AA)
+        c, row = project(r.rect.corners).min(axis=0)
+        labels.put(label, int(c), int(row) - 4, colour)
     legend = [("truth found", _BLUE), ("truth missed", _RED), ("mirror", _MAGENTA),
               ("opening", _GREY), ("glass claim", _CYAN),
               ("accepted candidate", (0, 255, 0)), ("rejected candidate", (0, 255, 255))]

@@ -171,11 +171,51 @@ def move_into(stage: Path, out: Path, names: Iterable[str]) -> None:
 
 
 def write_images(result: DetectionResult, folder: Path) -> None:
+    """The method's images, each on the detector's grid (one pixel per bin), with a PNG
+    text note that says so and what a pixel spans: on a coarse scan the grid is a few
+    hundred bins wide, and the picture small."""
     imgs = result.images
     var = np.asarray(imgs["variance"], dtype=np.float64)
     colour = cv2.applyColorMap(np.asarray(imgs["variance8"], dtype=np.uint8), cv2.COLORMAP_VIRIDIS)
     colour[var <= 0] = 0
-    for name, img in (("variance.png", colour), ("clahe.png", imgs["clahe"]),
-                      ("edges.png", imgs["edges"]), ("contours.png", imgs["contours"])):
-        if not cv2.imwrite(str(folder / name), img):
+    files = [("variance.png", colour), ("clahe.png", imgs["clahe"]),
+             ("edges.png", imgs["edges"]), ("contours.png", imgs["contours"])]
+    if "classes" in imgs:  # physics: the wall class of each bin (CLASS_PALETTE_BGR)
+        codes = np.asarray(imgs["classes"], dtype=np.uint8)
+        files.append(("classes.png", CLASS_PALETTE_BGR[np.minimum(codes, 4)]))
+    note = _scale_note(result)
+    for name, img in files:
+        ok, buf = cv2.imencode(".png", np.ascontiguousarray(img))
+        if not ok:
             raise OutputError(f"could not write image {name!r} into {str(folder)!r}")
+        (folder / name).write_bytes(png_with_text(buf.tobytes(), "Comment", note))
+
+
+#: ``images/classes.png``: BGR colour of each wall class (index: the code of
+#: :data:`glasscore.physics.method.CLASS_CODES`; 0 no wall there).
+CLASS_PALETTE_BGR = np.array([[0, 0, 0], [90, 90, 90], [0, 160, 255], [140, 140, 0],
+                              [120, 40, 40]], dtype=np.uint8)
+
+
+def _scale_note(result: DetectionResult) -> str:
+    h, w = result.image_shape
+    if result.cell_m is not None:
+        return (f"glasscore image: {w} x {h} pixels, one per {result.cell_m:.3f} m cell of the "
+                "wall with the most windows (top row up); data, not a figure: see "
+                "'glasscore view --pipeline'")
+    el = result.deg_el if result.deg_el is not None else result.deg_per_px
+    return (f"glasscore image: {w} x {h} pixels, one per bin of {result.deg_per_px:.4g} deg "
+            f"azimuth x {el:.4g} deg elevation (column 0 at azimuth -180, row 0 at the "
+            "zenith); data, not a figure: see 'glasscore view --pipeline'")
+
+
+def png_with_text(png: bytes, key: str, text: str, /) -> bytes:
+    """``png`` with a ``tEXt`` chunk ``key: text`` after its header (PNG spec 11.3.4)."""
+    import struct
+    import zlib
+
+    body = key.encode("latin-1") + b"\0" + text.encode("latin-1", "replace")
+    chunk = (struct.pack(">I", len(body)) + b"tEXt" + body
+             + struct.pack(">I", zlib.crc32(b"tEXt" + body) & 0xFFFFFFFF))
+    end_of_ihdr = 8 + 4 + 4 + 13 + 4  # signature, length, type, IHDR data, CRC
+    return png[:end_of_ihdr] + chunk + png[end_of_ihdr:]

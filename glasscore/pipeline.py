@@ -259,10 +259,9 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
     proj.release_statistics("variance")
     with prog.stage("openings") as rep:
         typical = typical_intensity(intensity) if intensity is not None else None
-        openings, walls, openings_img = detect_openings(pts, s, proj, params=p.openings,
-                                                        intensity=intensity, report=rep,
-                                                        typical=typical,
-                                                        return_number=return_number)
+        openings, walls, openings_img, classes = detect_openings(
+            pts, s, proj, params=p.openings, intensity=intensity, report=rep,
+            typical=typical, return_number=return_number)
     candidates = [to_candidate(op, i, width=proj.width) for i, op in enumerate(openings, start=1)]
     candidate_id = np.zeros(n, dtype=np.int32)
     windows: list[Window] = []
@@ -296,7 +295,7 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
              ", ".join(op.kind for op in openings))
     images: dict[str, NDArray[Any]] = {
         "variance": variance32, "variance8": variance8, "clahe": clahe8, "edges": edges8,
-        "contours": openings_img,
+        "contours": openings_img, "classes": classes,
     }
     ghost = np.zeros(n, dtype=bool)
     for op in openings:

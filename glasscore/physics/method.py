@@ -54,14 +54,15 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
                     report: Callable[[float], None] | None = None,
                     typical: float | None = None,
                     return_number: NDArray[np.integer] | None = None,
-                    ) -> tuple[list[Opening], list[Wall], NDArray[np.uint8]]:
+                    ) -> tuple[list[Opening], list[Wall], NDArray[np.uint8], NDArray[np.uint8]]:
     """Find openings on walls and classify them; see the module docstring.
 
     ``typical`` is the scan's typical surface intensity
     (:func:`~glasscore.physics.rays.typical_intensity`), computed here when not given.
 
-    Returns the openings, the walls, and a diagnostic image (BGR uint8, same grid as
-    ``proj``: on, occluded and through pixels, the openings' boxes coloured by kind).
+    Returns the openings, the walls, a diagnostic image (BGR uint8, same grid as
+    ``proj``: on, occluded and through pixels, the openings' boxes coloured by kind) and
+    the wall class of every bin (:data:`CLASS_CODES`).
     The projection's statistics images are
     released once used (:meth:`Projection.release_statistics`; its counts and bins stay),
     so they do not add to the memory peak of the reflection tests.
@@ -140,6 +141,12 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         op.evidence = features(op, ev)
     if report:
         report(1.0)
+    # the wall classes, coded (CLASS_CODES), for images/classes.png and the figure
+    classes = np.zeros(h * w, dtype=np.uint8)
+    classes[cl.on_px] = CLASS_CODES["on the wall"]
+    classes[cl.through] = CLASS_CODES["behind the wall (rays went through)"]
+    classes[cl.through & (cl.n_all == 0)] = CLASS_CODES["no return"]
+    classes[cl.front] = CLASS_CODES["in front of the wall"]
     vis = np.zeros((h, w, 3), dtype=np.uint8)
     vis[cl.on_px.reshape(h, w)] = (90, 90, 90)
     vis[cl.front.reshape(h, w)] = (120, 40, 40)
@@ -151,7 +158,12 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         cv2.rectangle(vis, (c0, r0), (min(c1, w - 1), r1), colour, 1)
         if c1 >= w:  # across the azimuth seam: the rest from column 0
             cv2.rectangle(vis, (0, r0), (c1 - w, r1), colour, 1)
-    return openings, walls, vis
+    return openings, walls, vis, classes.reshape(h, w)
+
+
+#: Codes of ``images/classes.png`` (the wall class of each bin; 0: no wall there).
+CLASS_CODES = {"on the wall": 1, "behind the wall (rays went through)": 2, "no return": 3,
+               "in front of the wall": 4}
 
 
 def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.float64],

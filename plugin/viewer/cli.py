@@ -35,14 +35,16 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _LAYERS = ("cloud", "panes", "labels", "scanner", "frustums", "truth", "legend")
-_CAMERAS = ("iso", "top", "scanner")
+_CAMERAS = ("room", "iso", "top", "scanner")
 
 DESCRIPTION = """\
-Show what 'glasscore detect' found, and why: the cloud (window points coloured, the rest
-grey), each window as a translucent pane with its id and score, the scanner, optionally
-the candidates' frustums and the truth rectangles. Keys toggle layers: c cloud, g panes,
-i labels, o scanner, x frustums, h truth, k legend. --screenshot renders off screen to a
-PNG; --pipeline draws the four 2D stages. The output folder is only read."""
+Show what 'glasscore detect' found, and why: the cloud (window points in the colour of
+their kind, the rest grey, shaded by depth), each window as a translucent pane with its
+id, kind and score, the scanner, optionally the candidates' frustums and the truth
+rectangles. Keys toggle layers: c cloud, g panes, i labels, o scanner, x frustums,
+h truth, k legend. --screenshot renders off screen to a PNG; --gallery writes a close-up
+of each window; --pipeline draws the method's 2D stages. The output folder is only
+read."""
 
 
 def _positive_int(text: str) -> int:
@@ -69,8 +71,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="write the four 2D stages to this PNG")
     parser.add_argument("--crop", action="store_true",
                         help="zoom the pipeline panels to the candidates and truth")
-    parser.add_argument("--camera", choices=_CAMERAS, default="iso",
-                        help="camera preset (default: iso)")
+    parser.add_argument("--camera", choices=_CAMERAS, default="room",
+                        help="camera preset (default: room, from behind the scanner towards "
+                             "the wall with the most windows, with the ceiling and what "
+                             "stands behind the scanner cut away)")
+    parser.add_argument("--gallery", type=Path, metavar="DIR",
+                        help="write one close-up per window into DIR (window_<id>.png): "
+                             "the pane, its points, what lies behind it, its evidence")
     parser.add_argument("--camera-position", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="explicit camera position, input coordinates")
     parser.add_argument("--focal-point", type=float, nargs=3, metavar=("X", "Y", "Z"),
@@ -83,7 +90,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="N", help="draw a uniform seeded subsample above N points "
                         f"(default {DEFAULT_MAX_POINTS:,})")
     parser.add_argument("--seed", type=int, default=0, help="subsample seed (default 0)")
-    parser.add_argument("--point-size", type=float, default=3.0, help="point size, pixels")
+    parser.add_argument("--point-size", type=float, default=4.0,
+                        help="point size, pixels (default 4)")
     parser.add_argument("--frustums", action="store_true",
                         help="show the candidate frustums at start (key x toggles)")
     parser.add_argument("--hide", action="append", choices=_LAYERS, default=[],
@@ -119,7 +127,9 @@ def _view(args: argparse.Namespace) -> None:
     if args.pipeline is not None:
         _check_writable(args.pipeline, "pipeline figure")
         find_images(out_dir)
-    want_3d = args.screenshot is not None or args.pipeline is None
+    want_3d = args.screenshot is not None or (args.pipeline is None and args.gallery is None)
+    if args.gallery is not None and args.gallery.exists() and not args.gallery.is_dir():
+        raise ViewerError(f"--gallery {args.gallery} exists and is not a folder")
     if args.screenshot is not None:
         _check_writable(args.screenshot, "screenshot")
     elif want_3d and not _has_display():
@@ -132,7 +142,7 @@ def _view(args: argparse.Namespace) -> None:
         fig = pipeline_figure(out_dir, detection, truth=truth, crop=args.crop)
         save_figure(fig, args.pipeline)
         log.info("wrote %s", args.pipeline)
-    if not want_3d:
+    if not want_3d and args.gallery is None:
         return
 
     from .scene import build_scene, import_pyvista, set_camera
@@ -142,13 +152,21 @@ def _view(args: argparse.Namespace) -> None:
         out_dir, source=detection.source)
     cloud = load_cloud(cloud_path, detection=detection, max_points=args.max_points,
                        seed=args.seed)
+    if args.gallery is not None:
+        from .gallery import write_gallery
+
+        written = write_gallery(detection, cloud, args.gallery, size=(1200, 900),
+                                point_size=args.point_size)
+        log.info("wrote %d close-ups into %s", len(written), args.gallery)
+    if not want_3d:
+        return
     show = {layer: False for layer in args.hide}
     if args.frustums and "frustums" not in args.hide:
         show["frustums"] = True
     off_screen = args.screenshot is not None
     scene = build_scene(detection, cloud, truth=truth, off_screen=off_screen,
                         size=(args.size[0], args.size[1]), point_size=args.point_size,
-                        show=show)
+                        show=show, camera=args.camera)
     try:
         set_camera(scene, camera=args.camera,
                    position=None if args.camera_position is None

@@ -48,6 +48,12 @@ class WindowInfo:
     corners: NDArray[np.float64]
     center: NDArray[np.float64]
     normal: NDArray[np.float64]
+    width_m: float = 0.0
+    height_m: float = 0.0
+    n_points: int = 0
+    kind_confidence: float | None = None
+    #: The window's evidence (``features`` of windows.json).
+    features: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,8 @@ class Detection:
     candidates: list[CandidateInfo]
     preset: str = ""
     deg_per_px_el: float | None = None
+    #: The detector that ran: ``contours`` (thesis), ``openings`` (physics) or ``facade``.
+    method: str = "contours"
     #: No scanner (preset facade): ``scanner`` is a viewpoint in front of the windows and
     #: there are no spherical images or candidate frustums.
     scanner_free: bool = False
@@ -193,6 +201,12 @@ def read_detection(out_dir: Path, /) -> Detection:
                 corners=_as_vec(w["corners"], (4, 3), f"window {w['id']} corners", path),
                 center=_as_vec(w["center"], (3,), f"window {w['id']} center", path),
                 normal=_as_vec(w["normal"], (3,), f"window {w['id']} normal", path),
+                width_m=float(w.get("width_m", 0.0)),
+                height_m=float(w.get("height_m", 0.0)),
+                n_points=int(w.get("n_points", 0)),
+                kind_confidence=(None if w.get("kind_confidence") is None
+                                 else float(w["kind_confidence"])),
+                features={str(k): float(v) for k, v in (w.get("features") or {}).items()},
             )
             for w in doc["windows"]
         ]
@@ -224,7 +238,17 @@ def read_detection(out_dir: Path, /) -> Detection:
                      candidates=[] if scanner_free else candidates,
                      preset=str(doc.get("preset", "")),
                      deg_per_px_el=None if deg_el == deg else deg_el,
-                     scanner_free=scanner_free)
+                     scanner_free=scanner_free, method=_method(doc))
+
+
+def _method(doc: dict[str, Any]) -> str:
+    """The detector of a ``windows.json``: its ``params.pipeline.method``, else the one of
+    its preset's name."""
+    method = ((doc.get("params") or {}).get("pipeline") or {}).get("method")
+    if isinstance(method, str) and method:
+        return method
+    preset = str(doc.get("preset", ""))
+    return {"physics": "openings", "facade": "facade"}.get(preset, "contours")
 
 
 def _viewpoint(windows: list[WindowInfo]) -> NDArray[np.float64]:

@@ -27,6 +27,13 @@ WINDOW_COLOURS: tuple[tuple[float, float, float], ...] = (
     (0.12, 0.47, 0.71), (1.00, 0.50, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
     (0.09, 0.75, 0.81), (0.74, 0.74, 0.13), (0.58, 0.40, 0.74), (0.55, 0.34, 0.29),
 )
+#: Colours by kind (RGB 0..1): panes and their points; the legend lists those drawn.
+KIND_COLOURS: dict[str, tuple[float, float, float]] = {
+    "glass": (0.10, 0.62, 1.00), "mirror": (0.60, 0.40, 1.00), "opening": (1.00, 0.85, 0.10),
+}
+OTHER_KIND = (1.0, 1.0, 1.0)
+#: The gallery's points behind a pane (what was seen through it).
+BEHIND_COLOUR = (0.95, 0.80, 0.30)
 BACKGROUND = (0.12, 0.13, 0.15)
 OTHER_POINTS = (0.62, 0.62, 0.62)
 TRUTH_COLOUR = (1.0, 0.0, 1.0)
@@ -45,7 +52,94 @@ LAYER_KEYS: dict[str, tuple[str, str]] = {
     "truth": ("h", "truth rectangles"),
     "legend": ("k", "legend"),
 }
-CAMERAS = ("iso", "top", "scanner")
+CAMERAS = ("room", "iso", "top", "scanner")
+DEFAULT_CAMERA = "room"
+#: The room camera: windows within this angle of its view share it, and it stands this
+#: share of their distance behind the scanner (at most ``ROOM_PULL_MAX_M``).
+ROOM_CONE_DEG = 50.0
+ROOM_PULL = 0.35
+ROOM_PULL_MAX_M = 2.5
+#: ... and leaves out what lies above the windows' tops by more than this (the ceiling).
+CEILING_CLEARANCE_M = 0.4
+#: The scanner's sphere at most this big: the room camera stands just behind it.
+SCANNER_RADIUS_M = 0.03
+CAMERA_RISE_M = 0.4
+
+
+def kind_colour(kind: str, /) -> tuple[float, float, float]:
+    """Colour of a window of ``kind`` (glass, mirror, opening), RGB in 0..1."""
+    return KIND_COLOURS.get(kind, OTHER_KIND)
+
+
+@dataclass(frozen=True)
+class RoomView:
+    """The room camera (scene coordinates) and which points it leaves out.
+
+    It stands behind the scanner, faces the wall with the most windows and looks at
+    them; what lies behind the plane through the scanner across the view (the near
+    walls, the furniture at the camera's back) and above the windows (the ceiling) is
+    cut away, so nothing stands between the camera and the windows.
+    """
+
+    position: NDArray[np.float64]
+    focal_point: NDArray[np.float64]
+    view_angle: float
+    #: Unit view direction (horizontal) and the cut-off height above which points go.
+    direction: NDArray[np.float64]
+    ceiling: float
+
+    def keep(self, local: NDArray[np.float64], /) -> NDArray[np.bool_]:
+        """Points (scene coordinates) the view keeps."""
+        ahead = local[:, :2] @ self.direction[:2] >= -0.05
+        return ahead & (local[:, 2] <= self.ceiling)
+
+
+def room_view(detection: Detection, local: NDArray[np.float64], /, *,
+              origin: NDArray[np.float64]) -> RoomView:
+    """The :class:`RoomView` for a detection whose scanner is at the scene's origin."""
+    targets = _scanner_view_targets(detection, origin=origin)
+    centres = (np.array([w.center - origin for w in detection.windows])
+               if detection.windows else targets)
+    flat = centres[:, :2]
+    dist = np.linalg.norm(flat, axis=1)
+    ok = dist > 1e-6
+    if not ok.any():
+        flat, dist, ok = np.array([[1.0, 0.0]]), np.array([1.0]), np.array([True])
+    unit = flat[ok] / dist[ok, None]
+    # the glass, where there is any: the view is for it; else every window
+    any_glass = any(w.kind == "glass" for w in detection.windows)
+    areas = (np.array([max(w.width_m * w.height_m, 0.1)
+                       * (1.0 if w.kind == "glass" or not any_glass else 0.0)
+                       for w in detection.windows])[ok]
+             if detection.windows else np.ones(int(ok.sum())))
+    # the direction that has the most window area within the cone
+    cos_cone = np.cos(np.radians(ROOM_CONE_DEG))
+    support = (unit @ unit.T >= cos_cone) @ areas
+    best = int(np.argmax(support))
+    inside = (unit @ unit[best] >= cos_cone) & (areas > 0)
+    mean = (unit[inside] * areas[inside, None]).sum(axis=0)
+    direction = np.array([*(mean / max(np.linalg.norm(mean), 1e-12)), 0.0])
+    chosen = centres[ok][inside]
+    reach = float(np.median(dist[ok][inside]))
+    pull = min(ROOM_PULL * reach, ROOM_PULL_MAX_M)
+    height = float(np.mean(chosen[:, 2]))
+    # a little above the windows' middle: the scanner's marker shows below them
+    position = -pull * direction + np.array([0.0, 0.0, max(height, 0.0) + CAMERA_RISE_M])
+    focal = np.array([*(reach * direction[:2]), height])
+    # frame the chosen windows' corners from the camera
+    if detection.windows:
+        idx = np.flatnonzero(ok)[inside]
+        corners = np.concatenate([detection.windows[i].corners - origin for i in idx])
+    else:
+        corners = chosen
+    rays = corners - position
+    view = (focal - position) / np.linalg.norm(focal - position)
+    cosines = rays @ view / np.maximum(np.linalg.norm(rays, axis=1), 1e-12)
+    half = float(np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0))).max())
+    ceiling = float(corners[:, 2].max()) + CEILING_CLEARANCE_M
+    return RoomView(position=position, focal_point=focal,
+                    view_angle=float(np.clip(2.3 * half + 8.0, 45.0, 110.0)),
+                    direction=direction, ceiling=ceiling)
 
 
 def window_colour(window_id: int, /) -> tuple[float, float, float]:
@@ -94,6 +188,36 @@ class Scene:
     detection: Detection
     layers: dict[str, list[Any]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    camera: str = DEFAULT_CAMERA
+    room: RoomView | None = None
+    #: (layer, text, colour) of everything that may be listed in the legend; only the
+    #: entries whose layer is shown are.
+    legend_items: list[tuple[str, str, tuple[float, float, float]]] = field(
+        default_factory=list)
+
+    def legend_entries(self) -> list[tuple[str, tuple[float, float, float]]]:
+        """The legend as it stands: the entries of the layers that are shown."""
+        return [(text, colour) for layer, text, colour in self.legend_items
+                if self.is_visible(layer)]
+
+    def refresh_legend(self) -> None:
+        """Redraw the legend with :meth:`legend_entries` (none: no legend)."""
+        shown = not self.layers["legend"] or self.is_visible("legend")
+        for actor in self.layers["legend"]:
+            self.plotter.remove_actor(actor)
+        self.layers["legend"] = []
+        entries = self.legend_entries()
+        if not entries:
+            return
+        box = (0.30, min(0.035 * len(entries), 0.6))
+        actor = self.plotter.add_legend([list(e) for e in entries], bcolor=(0.05, 0.05, 0.05),
+                                        size=box, loc="upper right", face="rectangle",
+                                        background_opacity=0.7)
+        # placed here: pyvista 0.49's loc="upper right" offsets x by the box *height*
+        actor.SetPosition(1.0 - box[0] - 0.01, 1.0 - box[1] - 0.05)
+        actor.SetPosition2(*box)
+        actor.SetVisibility(shown)
+        self.layers["legend"].append(actor)
 
     def to_local(self, points: NDArray[np.float64], /) -> NDArray[np.float64]:
         """Input coordinates -> scene coordinates (shape kept)."""
@@ -110,8 +234,10 @@ class Scene:
             actor.SetVisibility(bool(visible))
 
     def toggle(self, layer: str, /) -> None:
-        """Flip ``layer``'s visibility and re-render."""
+        """Flip ``layer``'s visibility, update the legend and re-render."""
         self.set_visible(layer, not self.is_visible(layer))
+        if layer != "legend":
+            self.refresh_legend()
         self.plotter.render()
 
 
@@ -142,7 +268,8 @@ def _frustum_lines(detection: Detection, *, lengths: dict[int, float],
 def build_scene(detection: Detection, cloud: Cloud, /, *,
                 truth: list[TruthRegion] | None = None, off_screen: bool = False,
                 size: tuple[int, int] = (1600, 1000), point_size: float = 3.0,
-                show: dict[str, bool] | None = None) -> Scene:
+                show: dict[str, bool] | None = None, camera: str = DEFAULT_CAMERA,
+                depth_cue: bool = True) -> Scene:
     """Build the plotter with every layer; ``show`` sets initial visibility per layer.
 
     Parameters
@@ -159,6 +286,13 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
         Window size in pixels, ``(width, height)``.
     show : dict of str to bool, optional
         Initial visibility by layer name; defaults show all but ``frustums``.
+    camera : str
+        The camera the scene is meant for (:data:`CAMERAS`). ``room`` also cuts away
+        what stands between it and the windows (:class:`RoomView`); the legend lists
+        only what that camera shows.
+    depth_cue : bool
+        Other points lighter near the camera and darker far from it
+        (:func:`depth_shaded`), so the room's depth reads in a still picture.
 
     Returns
     -------
@@ -167,49 +301,67 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     pv = import_pyvista()
     if off_screen:
         prefer_headless_backend()
+    if camera not in CAMERAS:
+        raise ViewerError(f"unknown camera {camera!r}; expected one of {', '.join(CAMERAS)}")
     visible = {name: name != "frustums" for name in LAYER_KEYS}
     visible.update(show or {})
     origin = detection.scanner.copy()
     plotter = pv.Plotter(off_screen=off_screen, window_size=[int(size[0]), int(size[1])])
     plotter.set_background(BACKGROUND)
     scene = Scene(plotter=plotter, origin=origin, detection=detection,
-                  layers={name: [] for name in LAYER_KEYS}, notes=list(cloud.notes))
-    legend: list[list[Any]] = []
+                  layers={name: [] for name in LAYER_KEYS}, notes=list(cloud.notes),
+                  camera=camera)
 
     local = scene.to_local(cloud.points)
+    window_id = cloud.window_id
+    if camera == "room":
+        scene.room = room_view(detection, local, origin=origin)
+        keep = scene.room.keep(local)
+        if keep.any():
+            local, window_id = local[keep], window_id[keep]
+            scene.notes.append(f"room view: {int((~keep).sum()):,} points behind the camera "
+                               "or above the windows left out")
     extent = float(np.linalg.norm(np.ptp(local, axis=0))) if len(local) > 1 else 1.0
     extent = max(extent, 1.0)
 
-    # cloud: grey for other points, each window's points in its colour
+    # cloud: grey for other points (darker with distance, a depth cue), each window's
+    # points in the colour of its kind
+    kinds = {w.id: w.kind for w in detection.windows}
     colours = np.empty((len(local), 3), dtype=np.uint8)
     colours[:] = np.round(np.array(OTHER_POINTS) * 255).astype(np.uint8)
-    palette = (np.round(np.array(WINDOW_COLOURS) * 255)).astype(np.uint8)
-    mask = cloud.window_id > 0
-    colours[mask] = palette[(cloud.window_id[mask] - 1) % len(palette)]
+    if depth_cue and len(local) > 1:
+        eye = scene.room.position if scene.room is not None else np.zeros(3)
+        colours[:] = depth_shaded(np.linalg.norm(local - eye, axis=1))[:, None]
+    for wid, kind in kinds.items():
+        colours[window_id == wid] = np.round(np.array(kind_colour(kind)) * 255)
     poly = pv.PolyData(local.astype(np.float32))
     poly.point_data["rgb"] = colours
     scene.layers["cloud"].append(plotter.add_mesh(
         poly, scalars="rgb", rgb=True, point_size=point_size, style="points",
         lighting=False, render_points_as_spheres=False, reset_camera=False))
-    legend.append(["points outside windows", OTHER_POINTS])
+    scene.legend_items.append(("cloud", "other points", OTHER_POINTS))
 
-    # panes and their labels
+    # panes and their labels, coloured by kind
     ranges: dict[int, float] = {}
     label_pos, label_text = [], []
+    counts: dict[str, int] = {}
     for w in detection.windows:
         corners = scene.to_local(w.corners)
         pane = pv.PolyData(corners, faces=np.array([4, 0, 1, 2, 3]))
-        colour = window_colour(w.id)
+        colour = kind_colour(w.kind)
+        counts[w.kind] = counts.get(w.kind, 0) + 1
         scene.layers["panes"].append(plotter.add_mesh(
             pane, color=colour, opacity=PANE_OPACITY, lighting=False, show_edges=True,
             edge_color=colour, line_width=2, reset_camera=False))
         top = 0.5 * (corners[2] + corners[3])
         up = top - 0.5 * (corners[0] + corners[1])
         label_pos.append(top + 0.15 * up)
-        kind = "" if w.kind == "glass" else f" {w.kind}"
-        label_text.append(f"W{w.id}{kind} {w.score:.2f}")
-        legend.append([f"window {w.id}{kind} (score {w.score:.2f})", colour])
+        label_text.append(f"W{w.id} {w.kind} {w.score:.2f}")
         ranges[w.candidate_id] = 1.15 * float(np.linalg.norm(scene.to_local(w.center)))
+    for kind in ("glass", "mirror", "opening", *sorted(set(counts) - set(KIND_COLOURS))):
+        if counts.get(kind):
+            scene.legend_items.append(("panes", f"{kind} ({counts[kind]}): pane and its points",
+                                       kind_colour(kind)))
     if label_pos:
         scene.layers["labels"].append(plotter.add_point_labels(
             np.array(label_pos), label_text, font_size=14, text_color="white",
@@ -217,12 +369,13 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
             always_visible=True, reset_camera=False))
 
     # scanner (none for the scanner-free method: its origin is only a viewpoint)
-    radius = 0.008 * extent
+    radius = min(0.008 * extent, SCANNER_RADIUS_M)
     if not detection.scanner_free:
         scene.layers["scanner"].append(plotter.add_mesh(
             pv.Sphere(radius=radius, center=(0.0, 0.0, 0.0)), color=SCANNER_COLOUR,
             culling="back", reset_camera=False))  # culled: invisible from the scanner camera
-        legend.append(["scanner", SCANNER_COLOUR])
+        if camera != "scanner":
+            scene.legend_items.append(("scanner", "scanner", SCANNER_COLOUR))
 
     # candidate frustums
     dists = np.linalg.norm(local, axis=1) if len(local) else np.array([10.0])
@@ -232,7 +385,7 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
         colour = window_colour(wid) if wid else FRUSTUM_COLOUR
         scene.layers["frustums"].append(plotter.add_lines(segs, color=colour, width=1))
     if scene.layers["frustums"]:
-        legend.append(["candidate frustums", FRUSTUM_COLOUR])
+        scene.legend_items.append(("frustums", "candidate frustums", FRUSTUM_COLOUR))
 
     # truth rectangles
     for region in truth or []:
@@ -241,18 +394,10 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
         scene.layers["truth"].append(plotter.add_lines(ring, color=colour, width=3,
                                                        connected=True))
     if truth:
-        legend.append(["truth rectangles", TRUTH_COLOUR])
+        scene.legend_items.append(("truth", "truth rectangles", TRUTH_COLOUR))
         if any(r.kind == "opening" for r in truth):
-            legend.append(["truth openings (not glass)", OPENING_COLOUR])
+            scene.legend_items.append(("truth", "truth openings (not glass)", OPENING_COLOUR))
 
-    box = (0.26, min(0.035 * len(legend), 0.6))
-    legend_actor = plotter.add_legend(legend, bcolor=(0.05, 0.05, 0.05), size=box,
-                                      loc="upper right", face="rectangle",
-                                      background_opacity=0.7)
-    # placed here: pyvista 0.49's loc="upper right" offsets x by the box *height*
-    legend_actor.SetPosition(1.0 - box[0] - 0.01, 1.0 - box[1] - 0.05)
-    legend_actor.SetPosition2(*box)
-    scene.layers["legend"].append(legend_actor)
     keys = "  ".join(f"{key}: {text}" for key, text in LAYER_KEYS.values())
     title = f"{len(detection.windows)} window(s), {len(cloud.points):,} points"
     plotter.add_text("\n".join([title, *scene.notes]), position="upper_left", font_size=10,
@@ -262,7 +407,23 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     for layer, (key, _) in LAYER_KEYS.items():
         scene.set_visible(layer, visible.get(layer, True))
         plotter.add_key_event(key, _toggler(scene, layer))
+    scene.refresh_legend()
+    scene.set_visible("legend", visible.get("legend", True))
     return scene
+
+
+#: Depth cue: the grey of the nearest points, and of the farthest (0..255). Eye-dome
+#: lighting was tried and dropped: on a coarse real scan (0.7 degree between rays) it
+#: shades each isolated point as an edge, and the walls turn almost black.
+NEAR_GREY, FAR_GREY = 215, 70
+
+
+def depth_shaded(distance: NDArray[np.float64], /) -> NDArray[np.uint8]:
+    """A grey level per point, lighter near the camera and darker far from it, spread
+    over the 5th to 95th percentile of the distances."""
+    lo, hi = np.percentile(distance, [5, 95])
+    t = np.clip((distance - lo) / max(float(hi - lo), 1e-9), 0.0, 1.0)
+    return np.round(NEAR_GREY + (FAR_GREY - NEAR_GREY) * np.sqrt(t)).astype(np.uint8)
 
 
 def _toggler(scene: Scene, layer: str) -> Callable[[], None]:
@@ -271,7 +432,7 @@ def _toggler(scene: Scene, layer: str) -> Callable[[], None]:
     return toggle
 
 
-def set_camera(scene: Scene, /, *, camera: str = "iso",
+def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
                position: NDArray[np.float64] | None = None,
                focal_point: NDArray[np.float64] | None = None,
                up: NDArray[np.float64] | None = None) -> None:
@@ -279,9 +440,11 @@ def set_camera(scene: Scene, /, *, camera: str = "iso",
 
     Parameters
     ----------
-    camera : {"iso", "top", "scanner"}
-        ``iso``: isometric over the whole scene; ``top``: looking down; ``scanner``: from
-        the scanner towards the windows (or the cloud's centre when there are none).
+    camera : {"room", "iso", "top", "scanner"}
+        ``room``: from just behind the scanner towards the wall with the most windows,
+        with what stands in between cut away (:class:`RoomView`); ``iso``: isometric
+        over the whole scene; ``top``: looking down; ``scanner``: from the scanner
+        towards the windows (or the cloud's centre when there are none).
     position, focal_point, up : ndarray of shape (3,), optional
         Explicit camera in input coordinates; overrides ``camera`` when ``position`` and
         ``focal_point`` are given. ``up`` defaults to +z.
@@ -293,7 +456,11 @@ def set_camera(scene: Scene, /, *, camera: str = "iso",
                               tuple(scene.to_local(focal_point)), tuple(up_v)]
         pl.reset_camera_clipping_range()
         return
-    if camera == "iso":
+    if camera == "room":
+        view = scene.room or room_view(scene.detection, np.zeros((0, 3)), origin=scene.origin)
+        pl.camera_position = [tuple(view.position), tuple(view.focal_point), tuple(up_v)]
+        pl.camera.view_angle = view.view_angle
+    elif camera == "iso":
         pl.view_isometric()
     elif camera == "top":
         pl.view_xy()

@@ -15,6 +15,7 @@ from glasscore.evaluation.report import (
     csv_text,
     markdown_table,
     overlay_image,
+    overlay_scale,
     project_to_image,
     scores_document,
     write_report,
@@ -72,14 +73,29 @@ def test_overlay_draws_missed_truth_in_red(scored):
     _, s, dets = scored
     w, h = dets.image_size
     img = overlay_image(np.zeros((h, w, 3), np.uint8), s, dets)
-    assert img.shape[1:] == (w, 3) and h < img.shape[0] < h + 60  # image + legend strip
+    k = overlay_scale(w)
+    assert img.shape[1] >= 1600 and img.shape[1:] == (k * w, 3)
+    assert k * h < img.shape[0] < k * h + 60  # image + legend strip
     # the midpoint of window 2's (missed) bottom edge is red, window 1's (found) is blue
     for rid, colour in ((2, (0, 0, 255)), (1, (255, 96, 0))):
         c = evalkit.truth_window(rid)
         col, row = np.round(project_to_image(0.5 * (c[0] + c[1]), evalkit.SCANNER,
-                                             dets.deg_per_px)[0]).astype(int)
-        patch = img[row - 1:row + 2, col - 1:col + 2].reshape(-1, 3)
+                                             dets.deg_per_px)[0] * k).astype(int)
+        patch = img[row - 2:row + 3, col - 2:col + 3].reshape(-1, 3)
         assert any(tuple(int(x) for x in p) == colour for p in patch), (rid, patch)
+
+
+def test_overlay_labels_never_overlap():
+    from glasscore.evaluation.report import _Labels
+
+    img = np.zeros((200, 400, 3), np.uint8)
+    labels = _Labels(img, 0.45, 1)
+    for text in ("T1 found", "T2 found", "D1 0.93", "D2 0.88 FP opening"):
+        labels.put(text, 50, 60, (255, 255, 255))  # all asked for the same spot
+    boxes = labels.boxes
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
 
 
 def test_write_report_files(scored):
@@ -90,5 +106,6 @@ def test_write_report_files(scored):
         assert (out / name).is_file(), name
     assert paths["overlay:room"] == out / "overlays" / "room.png"
     img = cv2.imread(str(out / "overlays" / "room.png"))
-    assert img.shape[1] == dets.image_size[0] and img.shape[0] > dets.image_size[1]
+    k = overlay_scale(dets.image_size[0])
+    assert img.shape[1] == k * dets.image_size[0] and img.shape[0] > k * dets.image_size[1]
     assert not list(out.glob(".*.tmp"))

@@ -288,7 +288,7 @@ def test_screenshot_has_size_and_content(out_dir: Path, tmp_path: Path, camera: 
     ids=["scanner", "scanner-panes-only", "scanner-points-only", "explicit", "explicit-panes-only"])
 def test_pane_colour_at_projected_window_centre(out_dir: Path, camera: dict,
                                                 hidden: tuple[str, ...]) -> None:
-    from glasscore.viewer.scene import WINDOW_COLOURS, screenshot, set_camera, world_to_pixel
+    from glasscore.viewer.scene import kind_colour, screenshot, set_camera, world_to_pixel
 
     scene = _scene(out_dir, show={name: False for name in hidden})
     try:
@@ -300,7 +300,7 @@ def test_pane_colour_at_projected_window_centre(out_dir: Path, camera: dict,
         assert 5 < col < 635 and 5 < row < 395
         if "position" in camera:  # off-centre on purpose: the projection is really tested
             assert abs(col - 320) > 60 and abs(row - 200) > 30
-        want_hue, _ = _hue_chroma(np.array(WINDOW_COLOURS[0]) * 255)  # window 1's colour
+        want_hue, _ = _hue_chroma(np.array(kind_colour("glass")) * 255)  # its kind's colour
         share = _share_of_hue(img, col, row, want_hue)
         # a pane covers the whole patch; sparse window points (panes hidden) only part of it
         need = 0.08 if "panes" in hidden else 0.8
@@ -310,6 +310,83 @@ def test_pane_colour_at_projected_window_centre(out_dir: Path, camera: dict,
             assert _hue_chroma(_patch(img, wc, wr))[1] < 0.06
     finally:
         scene.plotter.close()
+
+
+def test_room_camera_faces_the_glass_and_shows_it(out_dir: Path) -> None:
+    from glasscore.viewer.scene import kind_colour, screenshot, set_camera, world_to_pixel
+
+    scene = _scene(out_dir, camera="room")
+    try:
+        room = scene.room
+        assert room is not None
+        np.testing.assert_allclose(room.direction, [1.0, 0.0, 0.0], atol=1e-9)
+        assert room.position[0] < 0  # behind the scanner, looking past it at the pane
+        set_camera(scene, camera="room")
+        img = screenshot(scene)
+        (col, row), = world_to_pixel(scene, scene.detection.windows[0].center[None])
+        assert 5 < col < 635 and 5 < row < 395
+        want_hue, _ = _hue_chroma(np.array(kind_colour("glass")) * 255)
+        assert _share_of_hue(img, col, row, want_hue) >= 0.8
+    finally:
+        scene.plotter.close()
+
+
+def test_room_view_cuts_away_what_stands_between_the_camera_and_the_windows(
+        out_dir: Path) -> None:
+    from glasscore.viewer.scene import CEILING_CLEARANCE_M, room_view
+
+    det = read_detection(out_dir)
+    local = np.array([[5.0, 0.0, 0.5],    # the wall around the pane: kept
+                      [3.0, 2.0, -1.5],   # the floor in front: kept
+                      [-2.0, 0.0, 0.5],   # the wall behind the scanner: cut
+                      [2.0, 0.0, 1.5 + CEILING_CLEARANCE_M + 0.5]])  # the ceiling: cut
+    view = room_view(det, local, origin=det.scanner)
+    assert view.keep(local).tolist() == [True, True, False, False]
+
+
+def test_legend_lists_only_what_is_drawn(out_dir: Path) -> None:
+    scene = _scene(out_dir, camera="scanner")
+    try:
+        texts = [t for t, _ in scene.legend_entries()]
+        assert "glass (1): pane and its points" in texts
+        assert "candidate frustums" not in texts  # hidden at start
+        assert "scanner" not in texts  # the camera stands in it
+        assert "truth rectangles" in texts
+        scene.toggle("frustums")
+        assert "candidate frustums" in [t for t, _ in scene.legend_entries()]
+        scene.toggle("panes")
+        assert not any(t.startswith("glass") for t, _ in scene.legend_entries())
+    finally:
+        scene.plotter.close()
+    scene = _scene(out_dir, camera="iso")
+    try:
+        assert "scanner" in [t for t, _ in scene.legend_entries()]
+    finally:
+        scene.plotter.close()
+
+
+def test_gallery_shows_each_window_and_what_lies_behind_it(out_dir: Path,
+                                                          tmp_path: Path) -> None:
+    from glasscore.viewer.gallery import caption, close_up_points
+    from glasscore.viewer.scene import BEHIND_COLOUR
+
+    gallery = tmp_path / "gallery"
+    assert view([str(out_dir), "--gallery", str(gallery)]) == 0
+    assert sorted(p.name for p in gallery.iterdir()) == ["window_001.png"]
+    img = cv2.imread(str(gallery / "window_001.png"))
+    assert img.shape == (900, 1200, 3) and float(img.std()) > 10.0
+    det = read_detection(out_dir)
+    cloud = load_cloud(out_dir / "scene_glass.las", detection=det)
+    w = det.windows[0]
+    idx, colours = close_up_points(w, cloud.points, cloud.window_id, scanner=det.scanner)
+    local = cloud.points[idx] - det.scanner
+    behind = np.all(colours == np.round(np.array(BEHIND_COLOUR) * 255), axis=1)
+    # the far wall at x = 9 shows through the pane, within the pane's cone from the scanner
+    assert behind.any() and np.allclose(local[behind, 0], 9.0)
+    cone = np.abs(local[behind, 1]) <= 1.0 * 9.0 / 5.0 + 1e-6
+    assert cone.all()
+    assert (cloud.window_id[idx] == 1).sum() == (cloud.window_id == 1).sum()
+    assert caption(w).startswith("window 1: glass, score 0.87, 2.00 x 1.50 m")
 
 
 def test_keys_toggle_layers(out_dir: Path) -> None:
@@ -380,6 +457,41 @@ def test_pipeline_figure_has_four_panels(out_dir: Path, tmp_path: Path) -> None:
                  str(out_dir.parent / "scene")]) == 0
     img = cv2.imread(str(png))
     assert img is not None and img.shape[1] > 1000
+
+
+def test_physics_figure_shows_its_own_stages(out_dir: Path, tmp_path: Path) -> None:
+    """For physics: the wall classes with a legend of all four, the openings outlined in
+    the colour of their kind, and the evidence; not the thesis's variance/CLAHE/Canny."""
+    from glasscore.viewer.pipeline import CLASS_LEGEND, pipeline_figure
+    from glasscore.viewer.scene import kind_colour
+
+    doc = json.loads((out_dir / "windows.json").read_text())
+    doc["preset"] = "physics"
+    doc["params"] = {"pipeline": {"method": "openings"}}
+    doc["windows"][0]["features"] = {"pane_returns": 42.0, "fill": 0.9}
+    (out_dir / "windows.json").write_text(json.dumps(doc))
+    codes = np.ones((HEIGHT, WIDTH), np.uint8)
+    c0, r0, c1, r1 = doc["candidates"][0]["bbox_px"]
+    codes[r0:r1 + 1, c0:c1 + 1] = 2
+    palette = np.array([[0, 0, 0], [90, 90, 90], [0, 160, 255], [140, 140, 0], [120, 40, 40]],
+                       np.uint8)
+    cv2.imwrite(str(out_dir / "images" / "classes.png"), palette[codes])
+    det = read_detection(out_dir)
+    assert det.method == "openings"
+    fig = pipeline_figure(out_dir, det)
+    classes_ax, table_ax = fig.axes
+    assert "variance" not in " ".join(a.get_title() for a in fig.axes)
+    legend = [t.get_text() for t in classes_ax.get_legend().get_texts()]
+    assert [name for name, _ in CLASS_LEGEND] == legend[:4]
+    assert "glass (outline)" in legend
+    outline = [p for p in classes_ax.patches if p.get_edgecolor()[:3] == kind_colour("glass")]
+    assert len(outline) == 1
+    cells = [t.get_text() for t in table_ax.texts] + [
+        c.get_text().get_text() for c in table_ax.tables[0].get_celld().values()]
+    assert "W1" in cells and "42" in cells
+    png = tmp_path / "physics.png"
+    assert view([str(out_dir), "--pipeline", str(png)]) == 0
+    assert cv2.imread(str(png)).shape[1] >= 1000
 
 
 # --- contracts: read-only, lazy imports, clear errors ------------------------------------
