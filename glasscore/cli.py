@@ -502,6 +502,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # laspy logs a corrupt LAZ's error itself before raising it; the one `error:`
         # line below says it
         logging.getLogger("laspy").setLevel(logging.CRITICAL)
+    # A library's warning (numpy on a degenerate input, Dask) goes to the log, shown
+    # with -v, not into the one line the user gets
+    logging.captureWarnings(True)
+    logging.getLogger("py.warnings").setLevel(logging.INFO if args.verbose else logging.ERROR)
     try:
         return int(args.func(args))
     except GlassError as exc:
@@ -519,6 +523,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        logging.captureWarnings(False)
 
 
 if __name__ == "__main__":

@@ -68,6 +68,11 @@ class StationEstimate:
     spread: float
 
 
+#: Points on planar patches the estimate needs at least (a cloud of scattered points has
+#: none, and no density law to fit).
+MIN_PLANAR = 200
+
+
 def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> StationEstimate:
     """The scanner position of one station's points; see the module docstring.
 
@@ -96,6 +101,10 @@ def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> Stati
     off = np.linalg.norm(hood.centroid - pts, axis=1)
     planar &= off < EDGE * dist[:, -1]
     p, normal = pts[planar], hood.evecs[planar, :, 0]
+    if len(p) < MIN_PLANAR:
+        raise ScannerPositionError(
+            f"only {len(p)} of the points lie on surfaces (at least {MIN_PLANAR} are "
+            "needed to estimate the scanner position)")
     log_density = np.log(K / (np.pi * dist[planar, -1] ** 2))
 
     def cosines(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

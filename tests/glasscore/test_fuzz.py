@@ -132,3 +132,34 @@ def test_points_without_coordinates_keep_their_rows_in_the_las(samples, tmp_path
     assert len(las.points) == len(pts)
     np.testing.assert_array_equal(np.asarray(las.withheld, dtype=bool), np.isnan(pts[:, 0]))
     assert np.all(np.asarray(las.glass_window_id)[np.isnan(pts[:, 0])] == 0)
+
+
+_RNG = np.random.default_rng(0)
+DEGENERATE = {
+    "a line": np.column_stack([np.linspace(0, 10, 5000), np.zeros(5000), np.zeros(5000)]),
+    "a plane": np.column_stack([_RNG.uniform(-5, 5, 20000), _RNG.uniform(-5, 5, 20000),
+                                np.zeros(20000)]),
+    "two points": np.array([[1.0, 0, 0], [2.0, 0, 0]]),
+    "scattered points and one far away": np.vstack([_RNG.uniform(-5, 5, (5000, 3)),
+                                                    [[1e7, 0, 0]]]),
+    "a sphere around the scanner": (lambda v: 5 * v / np.linalg.norm(v, axis=1)[:, None])(
+        _RNG.normal(size=(50000, 3))),
+}
+
+
+@pytest.mark.parametrize("what", list(DEGENERATE))
+@pytest.mark.parametrize("scanner", [None, (0.0, 0.0, 0.0)])
+def test_degenerate_geometry_is_a_result_or_one_error_line(what, scanner, tmp_path, capsys):
+    path = tmp_path / "scan.las"
+    write_las(path, DEGENERATE[what])
+    args = ["detect", str(path), "--out", str(tmp_path / "out"), "--no-progress"]
+    if scanner is not None:
+        args += ["--scanner", *map(str, scanner)]
+    try:
+        code = main(args)
+    except BaseException as exc:  # the point: nothing escapes main
+        pytest.fail(f"{what}: {type(exc).__name__} escaped: {exc}")
+    _, err = capsys.readouterr()
+    assert code in (0, 2) and "Traceback" not in err
+    # at most one line: the error, or the warning that the scanner-free method ran
+    assert len(err.strip().splitlines()) <= 1, err

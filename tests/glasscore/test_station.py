@@ -35,3 +35,16 @@ def test_each_station_within_a_decimetre(two_scans):
 def test_too_few_points():
     with pytest.raises(ScannerPositionError, match="too few"):
         estimate_station(np.random.default_rng(0).random((50, 3)))
+
+
+def test_points_on_no_surface_are_a_clear_error_not_a_solver_crash():
+    """Scattered points have no planar neighbourhoods; the fit once started from the mean
+    of none (NaN) and scipy raised 'Initial guess is outside of provided bounds'."""
+    from glasscore.errors import ScannerPositionError
+    from glasscore.station import estimate_station, reference_for
+
+    pts = np.random.default_rng(3).uniform(-5, 5, (5000, 3))
+    with pytest.raises(ScannerPositionError, match="surfaces"):
+        estimate_station(pts)
+    ref = reference_for(pts, given=None, source="none")
+    assert ref.position is None and "surfaces" in ref.why_none
