@@ -11,6 +11,7 @@ sampled along their edges so the spherical warp shows.
 from __future__ import annotations
 
 import logging
+import re
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,10 @@ from .data import (
 )
 
 log = logging.getLogger(__name__)
+
+#: Rejected candidates (and truth regions) labelled one by one at most; more rejected
+#: ones are counted by reason, more truth regions drawn unlabelled.
+MAX_REJECTION_LABELS = 12
 
 TITLES = {
     "variance": "range variance (log-scaled)",
@@ -268,6 +273,10 @@ def contours_figure(out_dir: Path, detection: Detection, /, *,
 
     ax = axes[3]
     handles: dict[str, Any] = {}
+    rejected = [c for c in detection.candidates if not c.accepted]
+    # each rejection's reason beside it while they fit; past that, counted in the legend
+    # (64 reasons written over one curtain wall were one grey smear)
+    label_each = len(rejected) <= MAX_REJECTION_LABELS
     for cand in detection.candidates:
         poly = cand.polygon_px
         if len(poly) == 0:
@@ -278,9 +287,19 @@ def contours_figure(out_dir: Path, detection: Detection, /, *,
         label = "accepted candidate" if cand.accepted else "rejected candidate"
         (line,) = ax.plot(ring[:, 0], ring[:, 1], color=colour, lw=1.2)
         handles.setdefault(label, line)
-        text = f"C{cand.id}" if cand.accepted else f"C{cand.id}: {cand.reason}"
-        ax.annotate(text, (float(poly[:, 0].min()), float(poly[:, 1].min())), color=colour,
-                    fontsize=6, xytext=(0, 3), textcoords="offset points")
+        if cand.accepted or label_each:
+            text = f"C{cand.id}" if cand.accepted else f"C{cand.id}: {cand.reason}"
+            ax.annotate(text, (float(poly[:, 0].min()), float(poly[:, 1].min())),
+                        color=colour, fontsize=6, xytext=(0, 3), textcoords="offset points")
+    if rejected and not label_each:
+        reasons: dict[str, int] = {}
+        for c in rejected:
+            key = re.sub(r"\d+(\.\d+)?", "N", c.reason) or "no reason given"
+            reasons[key] = reasons.get(key, 0) + 1
+        lines = [f"{n} x {r}" for r, n in sorted(reasons.items(), key=lambda kv: -kv[1])[:6]]
+        ax.text(0.01, 0.99, f"{len(rejected)} rejected:\n" + "\n".join(lines),
+                transform=ax.transAxes, va="top", ha="left", fontsize=7, color="yellow",
+                bbox={"facecolor": "black", "alpha": 0.7, "edgecolor": "none"})
     for region, outline in zip(truth or [], outlines, strict=True):
         opening = region.kind == "opening"
         colour = "pink" if opening else "magenta"
@@ -288,8 +307,9 @@ def contours_figure(out_dir: Path, detection: Detection, /, *,
                           ls=":" if opening else "--")
         handles.setdefault("truth opening (not glass)" if opening else "truth rectangle", line)
         finite = outline[np.isfinite(outline[:, 0])]
-        ax.annotate(f"T{region.id} {region.kind}", tuple(finite[:, :2].max(axis=0)),
-                    color=colour, fontsize=6)
+        if len(truth or []) <= MAX_REJECTION_LABELS:  # a curtain wall's 45: outlines only
+            ax.annotate(f"T{region.id} {region.kind}", tuple(finite[:, :2].max(axis=0)),
+                        color=colour, fontsize=6)
     if handles:
         ax.legend(handles.values(), handles.keys(), loc="lower right", fontsize=7)
 

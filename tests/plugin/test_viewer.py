@@ -575,3 +575,25 @@ def test_interactive_without_display_is_a_clear_error(out_dir: Path,
     assert view([str(out_dir)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: no display") and "--screenshot" in err
+
+
+def test_thesis_figure_counts_many_rejections_instead_of_writing_them_over_each_other(
+        out_dir: Path) -> None:
+    from glasscore.viewer.pipeline import MAX_REJECTION_LABELS, pipeline_figure
+
+    doc = json.loads((out_dir / "windows.json").read_text())
+    extra = MAX_REJECTION_LABELS + 8
+    for k in range(extra):
+        c = 40 + 3 * k
+        doc["candidates"].append({"id": 10 + k, "accepted": False,
+                                  "polygon_px": [[c, 100], [c + 2, 100], [c + 2, 104]],
+                                  "bbox_px": [c, 100, c + 2, 104],
+                                  "corner_angles_deg": [45.0, 45.0, 90.0],
+                                  "reason": f"{3 + k % 2} corners after Douglas-Peucker, need 4"})
+    (out_dir / "windows.json").write_text(json.dumps(doc))
+    fig = pipeline_figure(out_dir, read_detection(out_dir))
+    ax = fig.axes[3]
+    texts = [t.get_text() for t in ax.texts]
+    assert not any("Douglas-Peucker" in t and t.startswith("C") for t in texts)
+    summary = next(t for t in texts if "rejected:" in t)
+    assert f"{extra + 1} rejected" in summary and "N corners after Douglas-Peucker" in summary
