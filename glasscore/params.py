@@ -91,14 +91,25 @@ class ImageParams:
     With ``scaling=log`` a bin of variance ``v`` (m²) becomes
     ``round(255 * log1p(v / floor_m2) / max(log1p(v / floor_m2)))``; empty bins and bins
     with one point are 0. The thesis shows its variance image with a logarithmic colour
-    map (figure 4.5) but does not say how it was made 8-bit; this is our documented choice.
-    ``floor_m2`` = 0.01 m² (a 0.1 m spread) keeps range noise and the within-bin range
-    gradient of surfaces seen at an angle near 0, so CLAHE does not amplify them into
-    Canny edges; the mixed bins at depth jumps (variances of 1-100 m²) stay bright.
+    map (figure 4.5) but does not say how it was made 8-bit: this is a choice, and the
+    thesis's text points to its scale.
+
+    - §4.2.2: a line of sight that meets only a facade gives a small variance, one
+      through a hole's edge a great one; the facade is what should stay dark.
+    - §4.2.5: CLAHE is applied because the extremes of the image take precedence; the
+      extremes are the signal, and what CLAHE lifts is what the 8 bits keep.
+    - §5.4.2: openings show far higher variance changes than the broad, gradual ones
+      of surfaces seen at an angle.
+
+    ``floor_m2`` = 1 m² keeps the scale of a hole's mixed bin (range spreads of metres:
+    variances of 1-100 m²) in the 8 bits, and maps centimetre range noise on walls and
+    floors (σ ≈ 1.5 cm, 2e-4 m²) to level 0. The earlier 0.01 m² lifted that noise to
+    level 1 and up, and CLAHE and Canny turned it into speckle (docs/results.md, "The
+    thesis preset's unstated choices", has the sweep).
     """
 
     scaling: Scaling = Scaling.LOG
-    floor_m2: float = 1e-2
+    floor_m2: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scaling", Scaling(self.scaling))

@@ -35,3 +35,18 @@ def test_overrides_convert_and_validate():
         with_overrides(p, {"closing.size_px": "4"})
     with pytest.raises(ParameterError, match="one of plus, square"):
         with_overrides(p, {"closing.shape": "round"})
+
+
+@pytest.mark.parametrize("preset", ["thesis", "thesis-wide-closing"])
+def test_thesis_8bit_mapping_keeps_range_noise_dark_and_holes_bright(preset):
+    """§4.2.2 / §4.2.5 / §5.4.2: a facade's variance stays dark, a hole's is the signal.
+    Centimetre range noise (sigma 1.5 cm) must be level 0; a hole's mixed bin (a 2 m
+    spread) must stand well clear of it."""
+    import numpy as np
+
+    from glasscore.images import to_uint8
+
+    img = np.array([[0.015 ** 2, 0.03 ** 2, 4.0, 100.0]])
+    out = to_uint8(img, params=get_preset(preset).image)
+    assert out[0, 0] == 0 and out[0, 1] == 0
+    assert out[0, 2] > 50 and out[0, 3] == 255
