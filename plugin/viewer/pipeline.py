@@ -136,12 +136,7 @@ def openings_figure(out_dir: Path, detection: Detection, /, *,
         ax.annotate(f"W{w.id} {w.kind}", (c0 - 0.5, r0 - 0.5), color=colour, fontsize=7,
                     xytext=(0, 2), textcoords="offset points")
         handles.setdefault(w.kind, Patch(facecolor="none", edgecolor=colour, linewidth=2))
-    for region, outline in zip(truth or [], outlines, strict=True):
-        opening = region.kind == "opening"
-        colour = "pink" if opening else "magenta"
-        (line,) = ax.plot(outline[:, 0], outline[:, 1], color=colour, lw=1.0,
-                          ls=":" if opening else "--")
-        handles.setdefault("truth opening (not glass)" if opening else "truth rectangle", line)
+    _plot_truth(ax, truth or [], outlines, handles, labels=False)
     ax.legend(list(handles.values()), [f"{k}" if k not in KIND_COLOURS else f"{k} (outline)"
                                        for k in handles], loc="upper right", fontsize=8,
               framealpha=0.8)
@@ -179,6 +174,22 @@ def openings_figure(out_dir: Path, detection: Detection, /, *,
                  f"{detection.deg_per_px:.3g} x {el:.3g} deg, {len(detection.windows)} "
                  "windows)", fontsize=11)
     return fig
+
+
+def _plot_truth(ax: Any, truth: list[TruthRegion], outlines: list[NDArray[np.float64]],
+                handles: dict[str, Any], *, labels: bool) -> None:
+    """The truth outlines (glass magenta dashed, openings pink dotted) into ``ax``, each
+    kind once in ``handles``; with ``labels``, each outline's id and kind beside it."""
+    for region, outline in zip(truth, outlines, strict=True):
+        opening = region.kind == "opening"
+        colour = "pink" if opening else "magenta"
+        (line,) = ax.plot(outline[:, 0], outline[:, 1], color=colour, lw=1.2,
+                          ls=":" if opening else "--")
+        handles.setdefault("truth opening (not glass)" if opening else "truth rectangle", line)
+        if labels:
+            finite = outline[np.isfinite(outline[:, 0])]
+            ax.annotate(f"T{region.id} {region.kind}", tuple(finite[:, :2].max(axis=0)),
+                        color=colour, fontsize=6)
 
 
 def _fmt(value: float | None) -> str:
@@ -300,16 +311,9 @@ def contours_figure(out_dir: Path, detection: Detection, /, *,
         ax.text(0.01, 0.99, f"{len(rejected)} rejected:\n" + "\n".join(lines),
                 transform=ax.transAxes, va="top", ha="left", fontsize=7, color="yellow",
                 bbox={"facecolor": "black", "alpha": 0.7, "edgecolor": "none"})
-    for region, outline in zip(truth or [], outlines, strict=True):
-        opening = region.kind == "opening"
-        colour = "pink" if opening else "magenta"
-        (line,) = ax.plot(outline[:, 0], outline[:, 1], color=colour, lw=1.2,
-                          ls=":" if opening else "--")
-        handles.setdefault("truth opening (not glass)" if opening else "truth rectangle", line)
-        finite = outline[np.isfinite(outline[:, 0])]
-        if len(truth or []) <= MAX_REJECTION_LABELS:  # a curtain wall's 45: outlines only
-            ax.annotate(f"T{region.id} {region.kind}", tuple(finite[:, :2].max(axis=0)),
-                        color=colour, fontsize=6)
+    # a curtain wall's 45 truth regions: outlines only
+    _plot_truth(ax, truth or [], outlines, handles,
+                labels=len(truth or []) <= MAX_REJECTION_LABELS)
     if handles:
         ax.legend(handles.values(), handles.keys(), loc="lower right", fontsize=7)
 
