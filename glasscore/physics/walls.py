@@ -110,6 +110,10 @@ def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
     return weight
 
 
+#: The search ends when the best hypothesis left holds less than this share of
+#: ``min_wall_area_m2``: its refit could not make it a wall. (A weak refitted plane no
+#: longer ends it: that depended on which hypothesis a round happened to pick.)
+HOPELESS_SHARE = 0.25
 #: Points that weigh each round's hypotheses.
 EVAL_POINTS = 60_000
 #: Pairs drawn at a time for the RANSAC hypotheses, and at most in all.
@@ -215,6 +219,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         weight = _hypothesis_weights(pts[ev, :2], nrm[ev, :2], area_per[ev], normals2, cs,
                                      params.plane_tol_m)
         best = int(np.argmax(weight))
+        if weight[best] < HOPELESS_SHARE * params.min_wall_area_m2:
+            break  # no hypothesis left holds even a quarter of a wall's area
         n2, c = normals2[best], float(cs[best])
         inl = idx[(np.abs(pts[idx, :2] @ n2 - c) < params.plane_tol_m)
                   & (np.abs(nrm[idx, :2] @ n2) > 0.85)]
