@@ -94,24 +94,22 @@ class RoomView:
         return ahead & (local[:, 2] <= self.ceiling)
 
 
-def room_view(detection: Detection, local: NDArray[np.float64], /, *,
-              origin: NDArray[np.float64]) -> RoomView:
+def room_view(detection: Detection, /, *, origin: NDArray[np.float64]) -> RoomView:
     """The :class:`RoomView` for a detection whose scanner is at the scene's origin."""
-    targets = _scanner_view_targets(detection, origin=origin)
     centres = (np.array([w.center - origin for w in detection.windows])
-               if detection.windows else targets)
-    flat = centres[:, :2]
-    dist = np.linalg.norm(flat, axis=1)
+               if detection.windows else _scanner_view_targets(detection, origin=origin))
+    dist = np.linalg.norm(centres[:, :2], axis=1)
     ok = dist > 1e-6
-    if not ok.any():
-        flat, dist, ok = np.array([[1.0, 0.0]]), np.array([1.0]), np.array([True])
-    unit = flat[ok] / dist[ok, None]
+    if not ok.any():  # everything straight above or below the scanner: look along +x
+        centres = np.vstack([centres, [[1.0, 0.0, 0.0]]])
+        dist, ok = np.r_[dist, 1.0], np.r_[ok, True]
+    unit = centres[ok, :2] / dist[ok, None]
     # the glass, where there is any: the view is for it; else every window
     any_glass = any(w.kind == "glass" for w in detection.windows)
-    areas = (np.array([max(w.width_m * w.height_m, 0.1)
-                       * (1.0 if w.kind == "glass" or not any_glass else 0.0)
-                       for w in detection.windows])[ok]
-             if detection.windows else np.ones(int(ok.sum())))
+    areas = np.array([max(w.width_m * w.height_m, 0.1)
+                      * (1.0 if w.kind == "glass" or not any_glass else 0.0)
+                      for w in detection.windows] + [1.0] * (len(ok) - len(detection.windows)))
+    areas = areas[ok]
     # the direction that has the most window area within the cone
     cos_cone = np.cos(np.radians(ROOM_CONE_DEG))
     support = (unit @ unit.T >= cos_cone) @ areas
@@ -127,11 +125,9 @@ def room_view(detection: Detection, local: NDArray[np.float64], /, *,
     position = -pull * direction + np.array([0.0, 0.0, max(height, 0.0) + CAMERA_RISE_M])
     focal = np.array([*(reach * direction[:2]), height])
     # frame the chosen windows' corners from the camera
-    if detection.windows:
-        idx = np.flatnonzero(ok)[inside]
-        corners = np.concatenate([detection.windows[i].corners - origin for i in idx])
-    else:
-        corners = chosen
+    idx = [i for i in np.flatnonzero(ok)[inside] if i < len(detection.windows)]
+    corners = (np.concatenate([detection.windows[i].corners - origin for i in idx])
+               if idx else chosen)
     rays = corners - position
     view = (focal - position) / np.linalg.norm(focal - position)
     cosines = rays @ view / np.maximum(np.linalg.norm(rays, axis=1), 1e-12)
@@ -315,7 +311,7 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     local = scene.to_local(cloud.points)
     window_id = cloud.window_id
     if camera == "room":
-        scene.room = room_view(detection, local, origin=origin)
+        scene.room = room_view(detection, origin=origin)
         keep = scene.room.keep(local)
         if keep.any():
             local, window_id = local[keep], window_id[keep]
@@ -457,7 +453,7 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
         pl.reset_camera_clipping_range()
         return
     if camera == "room":
-        view = scene.room or room_view(scene.detection, np.zeros((0, 3)), origin=scene.origin)
+        view = scene.room or room_view(scene.detection, origin=scene.origin)
         pl.camera_position = [tuple(view.position), tuple(view.focal_point), tuple(up_v)]
         pl.camera.view_angle = view.view_angle
     elif camera == "iso":

@@ -340,7 +340,7 @@ def test_room_view_cuts_away_what_stands_between_the_camera_and_the_windows(
                       [3.0, 2.0, -1.5],   # the floor in front: kept
                       [-2.0, 0.0, 0.5],   # the wall behind the scanner: cut
                       [2.0, 0.0, 1.5 + CEILING_CLEARANCE_M + 0.5]])  # the ceiling: cut
-    view = room_view(det, local, origin=det.scanner)
+    view = room_view(det, origin=det.scanner)
     assert view.keep(local).tolist() == [True, True, False, False]
 
 
