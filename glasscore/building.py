@@ -358,7 +358,7 @@ def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> d
 
         est = estimate_station(scan.points)
         scanner = est.position
-        info = {"source": "estimated", "sigma_m": round(est.sigma_m, 4)}
+        info = est.info()
     result = detect(scan.points, scanner=scanner, params=params,
                     intensity=scan.intensity, return_number=scan.return_number)
     doc = result.to_json(source=str(job.source), preset=preset, params=to_dict(params))

@@ -26,6 +26,22 @@ density and normal come from its ``K`` nearest neighbours in a random sample of
 
 The uncertainty ``sigma_m`` is the square root of the trace of the position's
 covariance from the solution's Jacobian, scaled by the robust spread of the residuals.
+
+The density fit is biased by a few centimetres (k-NN densities flatten the steep fall of
+density away from the scanner's foot): measured 4.5 and 5.8 cm too high on the two real
+PCD rooms, and 2-5 cm too low on simulated stations. :func:`refine_on_grid` then sharpens
+it on the sampling grid itself. A scanner steps its elevation in equal increments
+(Lichti and Jamtsho 2006, "Angular resolution of terrestrial laser scanners", Photogramm.
+Rec. 21(114): the equal angular increment sampling process), and range noise lies along
+the ray, so seen from the true position the points' elevations fall on one comb
+``phase + k * step``; seen from a few centimetres off they smear. The comb's strength is
+the peak of the elevations' spectrum near ``1 / step`` (its *coherence*, 1 for a perfect
+comb), and the refined position is the one that maximises it, searched axis by axis
+from coarse to fine steps. On the real rooms the coherence rises from 0.31 and 0.40 at
+the density estimate to 0.93 and 0.998, at under 0.5 mm from their origin; on simulated
+stations (0.2 degree) from 0.04-0.07 to 0.94-0.96 at under 0.1 mm. A scan without such a
+grid (a tilted or resampled frame, a spinning or hand-held sensor) keeps the density
+estimate: its coherence stays below ``GRID_MIN_COHERENCE``.
 """
 
 from __future__ import annotations
@@ -66,6 +82,18 @@ class StationEstimate:
     position: NDArray[np.float64]
     sigma_m: float
     spread: float
+    #: The elevation step of the sampling grid (degrees) and its coherence, when the
+    #: position was refined on it (:func:`refine_on_grid`); None when not.
+    grid_step_deg: float | None = None
+    grid_coherence: float | None = None
+
+    def info(self) -> dict[str, object]:
+        """The ``scanner_info`` entries of an estimated position (``windows.json``)."""
+        out: dict[str, object] = {"source": "estimated", "sigma_m": round(self.sigma_m, 4)}
+        if self.grid_step_deg is not None and self.grid_coherence is not None:
+            out["grid_step_deg"] = round(self.grid_step_deg, 5)
+            out["grid_coherence"] = round(self.grid_coherence, 3)
+        return out
 
 
 #: Points on planar patches the estimate needs at least (a cloud of scattered points has
@@ -144,8 +172,109 @@ def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> Stati
         raise ScannerPositionError(
             f"the points do not show where they were scanned from (density spread "
             f"{spread:.2f}, position uncertainty {sigma:.2f} m)")
-    return StationEstimate(position=np.asarray(sol.x[:3], dtype=np.float64), sigma_m=sigma,
-                           spread=spread)
+    position = np.asarray(sol.x[:3], dtype=np.float64)
+    fit = refine_on_grid(pts, position, seed=seed)
+    if fit is None:
+        return StationEstimate(position=position, sigma_m=sigma, spread=spread)
+    return StationEstimate(position=fit.position, sigma_m=fit.sigma_m, spread=spread,
+                           grid_step_deg=fit.step_deg, grid_coherence=fit.coherence)
+
+
+#: Points the grid refinement uses (a random sample), and the coherence a refined
+#: position must reach to be used (sampling noise alone gives about ``1 / sqrt(n)``,
+#: 0.006; a real scanner's angular noise of 0.002-0.005 degrees on a 0.2 degree grid
+#: still leaves 0.99).
+GRID_SAMPLE = 30_000
+GRID_MIN_COHERENCE = 0.5
+#: The elevation steps looked for at the start (degrees): from dense 0.02 degree scans
+#: to coarse 5 degree ones; and the bin of the elevation histogram there.
+GRID_STEP_RANGE_DEG = (0.02, 5.0)
+GRID_BIN_DEG = 0.002
+#: The axis-by-axis search: per stage the half-span of z, of x and y (metres), the step
+#: of the search (metres) and the relative window around the step the peak is sought in.
+GRID_STAGES = (((0.15, 0.08), 0.002, 0.03),
+               ((0.03, 0.03), 0.001, 0.01),
+               ((0.003, 0.003), 0.0002, 0.005),
+               ((0.0004, 0.0004), 0.00004, 0.002))
+
+
+@dataclass(frozen=True)
+class GridFit:
+    """A position refined on the elevation grid (:func:`refine_on_grid`)."""
+
+    position: NDArray[np.float64]
+    step_deg: float
+    coherence: float
+    sigma_m: float
+
+
+def _comb_peak(points: NDArray[np.float64], position: NDArray[np.float64], *,
+               fmin: float, fmax: float, bin_rad: float, pad: int = 4,
+               high_pass: bool = False) -> tuple[float, float]:
+    """The strongest comb of the elevations seen from ``position``: (coherence, step in
+    radians), over frequencies ``fmin..fmax`` (cycles per radian), from the FFT of the
+    elevations' histogram (bins of ``bin_rad``, zero-padded ``pad`` times)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    rel = points - position
+    el = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    idx = ((el - el.min()) / bin_rad).astype(np.int64)
+    hist = np.bincount(idx).astype(np.float64)
+    if high_pass:  # the spread of the elevations themselves is no comb
+        hist -= gaussian_filter1d(hist, np.radians(2.0) / bin_rad, mode="constant")
+    nfft = 1 << int(np.ceil(np.log2(len(hist) * pad)))
+    f = np.fft.rfftfreq(nfft, d=bin_rad)
+    sel = np.flatnonzero((f >= fmin) & (f <= fmax))
+    if len(sel) == 0:
+        return 0.0, float("nan")
+    amp = np.abs(np.fft.rfft(hist, nfft)[sel]) / len(el)
+    k = int(np.argmax(amp))
+    return float(amp[k]), float(1.0 / f[sel[k]])
+
+
+def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /, *,
+                   seed: int = 0) -> GridFit | None:
+    """``position`` moved to where the points' elevations form the sharpest comb (see the
+    module docstring), or None when no comb of ``GRID_MIN_COHERENCE`` is found there.
+
+    ``sigma_m`` is the half-width, summed over the axes in quadrature, of the offsets of
+    the last stage whose coherence stays within three sampling-noise units
+    (``3 / sqrt(n)``) of the best.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if len(pts) > GRID_SAMPLE:
+        pts = pts[np.random.default_rng(seed).choice(len(pts), GRID_SAMPLE, replace=False)]
+    c = np.asarray(position, dtype=np.float64).copy()
+    lo_deg, hi_deg = GRID_STEP_RANGE_DEG
+    _, step = _comb_peak(pts, c, fmin=1.0 / np.radians(hi_deg),
+                         fmax=1.0 / np.radians(lo_deg), bin_rad=np.radians(GRID_BIN_DEG),
+                         high_pass=True)
+    if not np.isfinite(step):
+        return None
+    best = 0.0
+    widths = np.zeros(3)
+    for (span_z, span_xy), inc, window in GRID_STAGES:
+        for axis in (2, 0, 1):
+            span = span_z if axis == 2 else span_xy
+            offsets = np.arange(-span, span + inc / 2, inc)
+            found = []
+            for off in offsets:
+                moved = c.copy()
+                moved[axis] += off
+                found.append(_comb_peak(pts, moved, fmin=(1 - window) / step,
+                                        fmax=(1 + window) / step, bin_rad=step / 50))
+            coh = np.array([v for v, _ in found])
+            k = int(np.argmax(coh))
+            c[axis] += offsets[k]
+            best, step = found[k]
+            near = offsets[coh >= coh[k] - 3.0 / np.sqrt(len(pts))]
+            widths[axis] = 0.5 * float(near.max() - near.min()) + inc / 2
+    best, step = _comb_peak(pts, c, fmin=0.998 / step, fmax=1.002 / step,
+                            bin_rad=step / 50, pad=16)
+    if best < GRID_MIN_COHERENCE:
+        return None
+    return GridFit(position=c, step_deg=float(np.degrees(step)), coherence=best,
+                   sigma_m=float(np.sqrt(np.sum(widths ** 2))))
 
 
 #: An estimate a one-scan input runs on without being asked (else the scanner-free
@@ -207,7 +336,7 @@ def reference_for(points: NDArray[np.float64], /, *, given: NDArray[np.float64] 
         return Reference(None, {"source": "none"}, why_none=(
             "the estimated position is not at a scanner's height above the ground "
             "beneath it"))
-    return Reference(est.position, {"source": "estimated", "sigma_m": round(est.sigma_m, 4)})
+    return Reference(est.position, est.info())
 
 
 #: From the one position that scanned a cloud nothing lies behind anything else, but

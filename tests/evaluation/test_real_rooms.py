@@ -50,3 +50,28 @@ def test_window_found_and_no_passage_called_glass(name, tmp_path):
     glass = [w for w in result.windows if w.kind == "glass"]
     assert glass and all(w.kind_confidence is not None and w.kind_confidence <= 0.75
                          for w in glass)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["room_scan1", "room_scan2"])
+def test_from_the_estimated_position_the_same_window_and_no_passage(name, tmp_path):
+    """Without the origin: the position estimated from the points (density fit, then the
+    elevation grid) must give what the origin gives. With the density fit alone, 4.5 and
+    5.8 cm too high, room_scan1 lost its window and a passage was called glass."""
+    from glasscore.station import reference_for
+
+    path = REAL / f"{name}.pcd"
+    if not path.is_file():
+        pytest.skip(f"shared real data not found at {path}")
+    scan = glasscore.read_scan(path)
+    ref = reference_for(scan.points, given=None, source="none")
+    assert ref.position is not None and ref.info["source"] == "estimated"
+    params = glasscore.get_preset("physics")
+    result = glasscore.detect(scan.points, scanner=ref.position, params=params,
+                              intensity=scan.intensity)
+    out = tmp_path / name
+    glasscore.write_outputs(result, scan, out, preset="physics", params=params,
+                            overwrite=True)
+    truth = load_truth(LABELS / name / "truth", scan.points, scanner=np.zeros(3), scene=name)
+    primary = score_scene(truth, load_detections(out, scene_points=scan.points)).thresholds[0.5]
+    assert primary.tp == 1 and primary.fp == 0, (primary.missed, primary.false_positives)

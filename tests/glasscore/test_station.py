@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from glasscore.errors import ScannerPositionError
-from glasscore.station import estimate_station
+from glasscore.station import estimate_station, refine_on_grid
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "realdata"
 
 
 @pytest.fixture(scope="module")
@@ -30,6 +33,68 @@ def test_each_station_within_a_decimetre(two_scans):
         est = estimate_station(points)
         assert np.linalg.norm(est.position - truth) < 0.1
         assert 0 < est.sigma_m < 0.25
+
+
+@pytest.mark.slow
+def test_simulated_stations_refined_on_their_grid_to_a_few_millimetres(two_scans):
+    """The density fit alone is 2-5 cm off in height; the 0.3 degree grid pins it."""
+    for points, truth in two_scans:
+        est = estimate_station(points)
+        assert est.grid_step_deg == pytest.approx(0.3, rel=1e-3)
+        assert est.grid_coherence is not None and est.grid_coherence > 0.8
+        assert np.linalg.norm(est.position - truth) < 0.003
+        assert est.sigma_m < 0.003
+        assert {"grid_step_deg", "grid_coherence"} <= set(est.info())
+
+
+@pytest.mark.parametrize("name", ["room_scan1", "room_scan2"])
+def test_real_rooms_estimated_within_a_millimetre_of_their_origin(name):
+    """Real scans: the density fit put both 4.5-5.8 cm above the origin; their
+    elevations lie on a 0.972 degree grid, and on it the estimate is within 1 mm."""
+    from glasscore.io import read_scan
+
+    path = REAL / f"{name}.pcd"
+    if not path.is_file():
+        pytest.skip(f"shared real data not found at {path}")
+    est = estimate_station(read_scan(path).points)
+    assert np.linalg.norm(est.position) < 0.001
+    assert est.grid_step_deg == pytest.approx(0.9722, abs=0.001)
+
+
+def _grid_room(step_deg: float, *, seed: int = 0):
+    """A box room 8 x 6 x 3 m scanned from (1, 0.5, 1.4) on an exact grid of
+    ``step_deg`` (elevations and azimuths at half steps), with 3 mm range noise."""
+    rng = np.random.default_rng(seed)
+    el = np.radians(np.arange(-60 + step_deg / 2, 90, step_deg))
+    az = np.radians(np.arange(-180 + step_deg / 2, 180, step_deg))
+    e, a = (g.ravel() for g in np.meshgrid(el, az, indexing="ij"))
+    d = np.c_[np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]
+    origin = np.array([1.0, 0.5, 1.4])
+    lo, hi = np.array([-4.0, -3.0, 0.0]), np.array([4.0, 3.0, 3.0])
+    with np.errstate(divide="ignore"):
+        t = np.where(d > 0, (hi - origin) / d, (lo - origin) / d)
+    r = t.min(axis=1) + rng.normal(0, 0.003, len(d))
+    return origin + d * r[:, None], origin
+
+
+def test_a_position_some_centimetres_off_moves_onto_the_grid():
+    points, origin = _grid_room(0.4)
+    fit = refine_on_grid(points, origin + [0.012, -0.02, 0.05])
+    assert fit is not None
+    assert np.linalg.norm(fit.position - origin) < 0.002
+    assert fit.step_deg == pytest.approx(0.4, rel=1e-3)
+
+
+def test_a_tilted_frame_has_no_grid_and_keeps_the_density_estimate():
+    """Tilted by 0.5 degrees the rows are no longer cones about the vertical: no comb,
+    no refinement, and the estimate says it was not refined."""
+    points, origin = _grid_room(0.4)
+    a = np.radians(0.5)
+    rot = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    tilted = points @ rot.T
+    assert refine_on_grid(tilted, origin @ rot.T + [0.0, 0.0, 0.03]) is None
+    est = estimate_station(tilted)
+    assert est.grid_step_deg is None and "grid_step_deg" not in est.info()
 
 
 def test_too_few_points():
