@@ -27,20 +27,21 @@ density and normal come from its ``K`` nearest neighbours in a random sample of
 The uncertainty ``sigma_m`` is the square root of the trace of the position's
 covariance from the solution's Jacobian, scaled by the robust spread of the residuals.
 
-The density fit is biased by a few centimetres (k-NN densities flatten the steep fall of
-density away from the scanner's foot): measured 4.5 and 5.8 cm too high on the two real
-PCD rooms, and 2-5 cm too low on simulated stations. :func:`refine_on_grid` then sharpens
-it on the sampling grid itself. A scanner steps its elevation in equal increments
-(Lichti and Jamtsho 2006, "Angular resolution of terrestrial laser scanners", Photogramm.
-Rec. 21(114): the equal angular increment sampling process), and range noise lies along
-the ray, so seen from the true position the points' elevations fall on one comb
-``phase + k * step``; seen from a few centimetres off they smear. The comb's strength is
-the peak of the elevations' spectrum near ``1 / step`` (its *coherence*, 1 for a perfect
-comb), and the refined position is the one that maximises it, searched axis by axis
-from coarse to fine steps. On the real rooms the coherence rises from 0.31 and 0.40 at
-the density estimate to 0.93 and 0.998, at under 0.5 mm from their origin; on simulated
-stations (0.2 degree) from 0.04-0.07 to 0.94-0.96 at under 0.1 mm. A scan without such a
-grid (a tilted or resampled frame, a spinning or hand-held sensor) keeps the density
+The density fit is a few centimetres off, mostly in height (measured 4.5 and 5.8 cm too
+high on the two real PCD rooms, 2-5 cm too low on simulated stations, 11 cm too high on
+a simulated street). :func:`refine_on_grid` then sharpens it on the sampling grid
+itself. A scanner steps its elevation in equal increments (Lichti and Jamtsho 2006,
+"Angular resolution of terrestrial laser scanners", Photogramm. Rec. 21(114): the equal
+angular increment sampling process), and range noise lies along the ray, so seen from
+the true position the points' elevations fall on one comb ``phase + k * step``; seen
+from a few centimetres off they smear. The comb's strength is the peak of the
+elevations' spectrum near ``1 / step`` (its *coherence*, 1 for a perfect comb), and the
+refined position is the one that maximises it: the height scanned first (its few best
+peaks kept), then each axis in turn, from coarse to fine steps. On the real rooms the
+coherence rises from 0.31 and 0.40 at the density estimate to 0.93 and 0.998, within
+0.5 mm of their origin; on simulated 0.2 degree stations from 0.04-0.07 to 0.94-0.99,
+within 1 mm. A scan without such a grid (a tilted or resampled frame, a spinning or
+hand-held sensor with its rings at uneven elevations) keeps the density
 estimate: its coherence stays below ``GRID_MIN_COHERENCE``.
 """
 
@@ -190,10 +191,22 @@ GRID_MIN_COHERENCE = 0.5
 #: to coarse 5 degree ones; and the bin of the elevation histogram there.
 GRID_STEP_RANGE_DEG = (0.02, 5.0)
 GRID_BIN_DEG = 0.002
-#: The axis-by-axis search: per stage the half-span of z, of x and y (metres), the step
-#: of the search (metres) and the relative window around the step the peak is sought in.
-GRID_STAGES = (((0.15, 0.08), 0.002, 0.03),
-               ((0.03, 0.03), 0.001, 0.01),
+#: The search: first the height alone, over ``GRID_HEIGHT_SPAN_M`` either way in steps
+#: of ``GRID_HEIGHT_INC_M``, the peak sought within ``GRID_START_WINDOW`` of the step
+#: found at the start (the height is what the density fit gets most wrong, and seen from
+#: 11 cm too high a simulated street's 0.2 degree step looked 3.5 % coarser). A height
+#: off by one step times some range puts the points at that range back on the comb, so
+#: the height scan has side peaks: its ``GRID_CANDIDATES`` best, at least
+#: ``GRID_CANDIDATE_GAP_M`` apart, each go through the first of ``GRID_STAGES``, and the
+#: best of them through the rest. Each stage is an axis-by-axis search (z, x, y): the
+#: half-span of z and of x and y (metres), the step (metres) and the relative window
+#: around the step the peak is sought in.
+GRID_HEIGHT_SPAN_M = 0.15
+GRID_HEIGHT_INC_M = 0.002
+GRID_START_WINDOW = 0.08
+GRID_CANDIDATES = 4
+GRID_CANDIDATE_GAP_M = 0.01
+GRID_STAGES = (((0.03, 0.03), 0.001, 0.01),
                ((0.003, 0.003), 0.0002, 0.005),
                ((0.0004, 0.0004), 0.00004, 0.002))
 
@@ -232,6 +245,41 @@ def _comb_peak(points: NDArray[np.float64], position: NDArray[np.float64], *,
     return float(amp[k]), float(1.0 / f[sel[k]])
 
 
+def _scan(pts: NDArray[np.float64], c: NDArray[np.float64], step: float, axis: int,
+          span: float, inc: float, window: float,
+          ) -> tuple[NDArray[np.float64], list[tuple[float, float]]]:
+    """The comb's (coherence, step) with ``c`` moved along ``axis`` by each offset."""
+    offsets = np.arange(-span, span + inc / 2, inc)
+    found = []
+    for off in offsets:
+        moved = c.copy()
+        moved[axis] += off
+        found.append(_comb_peak(pts, moved, fmin=(1 - window) / step,
+                                fmax=(1 + window) / step, bin_rad=step / 50))
+    return offsets, found
+
+
+def _stages(pts: NDArray[np.float64], c: NDArray[np.float64], step: float,
+            stages: tuple[tuple[tuple[float, float], float, float], ...],
+            ) -> tuple[NDArray[np.float64], float, float, NDArray[np.float64]]:
+    """``c`` after the axis-by-axis ``stages``: (position, coherence, step, the half-widths
+    of the last stage's offsets within three sampling-noise units of the best)."""
+    c = c.copy()
+    best = 0.0
+    widths = np.zeros(3)
+    for (span_z, span_xy), inc, window in stages:
+        for axis in (2, 0, 1):
+            offsets, found = _scan(pts, c, step, axis, span_z if axis == 2 else span_xy,
+                                   inc, window)
+            coh = np.array([v for v, _ in found])
+            k = int(np.argmax(coh))
+            c[axis] += offsets[k]
+            best, step = found[k]
+            near = offsets[coh >= coh[k] - 3.0 / np.sqrt(len(pts))]
+            widths[axis] = 0.5 * float(near.max() - near.min()) + inc / 2
+    return c, best, step, widths
+
+
 def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /, *,
                    seed: int = 0) -> GridFit | None:
     """``position`` moved to where the points' elevations form the sharpest comb (see the
@@ -251,24 +299,21 @@ def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /
                          high_pass=True)
     if not np.isfinite(step):
         return None
-    best = 0.0
-    widths = np.zeros(3)
-    for (span_z, span_xy), inc, window in GRID_STAGES:
-        for axis in (2, 0, 1):
-            span = span_z if axis == 2 else span_xy
-            offsets = np.arange(-span, span + inc / 2, inc)
-            found = []
-            for off in offsets:
-                moved = c.copy()
-                moved[axis] += off
-                found.append(_comb_peak(pts, moved, fmin=(1 - window) / step,
-                                        fmax=(1 + window) / step, bin_rad=step / 50))
-            coh = np.array([v for v, _ in found])
-            k = int(np.argmax(coh))
-            c[axis] += offsets[k]
-            best, step = found[k]
-            near = offsets[coh >= coh[k] - 3.0 / np.sqrt(len(pts))]
-            widths[axis] = 0.5 * float(near.max() - near.min()) + inc / 2
+    offsets, found = _scan(pts, c, step, 2, GRID_HEIGHT_SPAN_M, GRID_HEIGHT_INC_M,
+                           GRID_START_WINDOW)
+    coh = np.array([v for v, _ in found])
+    picks: list[int] = []
+    for k in np.argsort(-coh, kind="stable"):
+        if len(picks) == GRID_CANDIDATES:
+            break
+        if all(abs(offsets[k] - offsets[j]) >= GRID_CANDIDATE_GAP_M for j in picks):
+            picks.append(int(k))
+    fits = []
+    for k in picks:
+        start = c + np.array([0.0, 0.0, offsets[k]])
+        fits.append(_stages(pts, start, found[k][1], GRID_STAGES[:1]))
+    best_fit = max(fits, key=lambda f: f[1])
+    c, best, step, widths = _stages(pts, best_fit[0], best_fit[2], GRID_STAGES[1:])
     best, step = _comb_peak(pts, c, fmin=0.998 / step, fmax=1.002 / step,
                             bin_rad=step / 50, pad=16)
     if best < GRID_MIN_COHERENCE:
