@@ -93,7 +93,8 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     for _ in range(4):
         previous, cl = cl, None  # let the old classes go as soon as the new ones exist
         cl = classify(points, scanner, proj, walls, covered, params=params, previous=previous,
-                      kept=kept, intensity=intensity, dim_below=dim_below)
+                      kept=kept, intensity=intensity, dim_below=dim_below,
+                      return_number=return_number)
         del previous
         cls_img = cl.image()
         openings: list[Opening] = []

@@ -57,6 +57,8 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
         return [], False
     th = (cl.through & mask).reshape(h, w).astype(np.uint8)
     n_lab, labels = cv2.connectedComponents(th, connectivity=4)
+    if cl.near_normal is not None:
+        labels = _joined_diagonally(labels, n_lab, th & cl.near_normal.reshape(h, w))
     labels = _joined_across_seam(labels, n_lab, proj)
     flat_labels = labels.reshape(-1)
     lab_px = np.flatnonzero(flat_labels > 0)
@@ -82,6 +84,45 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
                 and op.box[3] - op.box[2] >= params.min_size_m and op.fill >= params.min_fill):
             out.append(op)
     return out, False
+
+
+def _joined_diagonally(labels: NDArray[np.int32], n_lab: int, near: NDArray[np.uint8],
+                       ) -> NDArray[np.int32]:
+    """Component labels with the pieces that touch diagonally within ``near`` (through
+    bins near normal incidence) given one label.
+
+    There the pane returns from most rays and the rest go through, so a pane's through
+    bins are a random mix with its on-the-wall bins. Sites of a square grid hold
+    together through their four edge neighbours only above a share of 0.593, through
+    all eight above 0.407 (the site percolation thresholds of the square lattice and of
+    its matching lattice; D. Stauffer and A. Aharony, *Introduction to Percolation
+    Theory*, 2nd ed., Taylor & Francis 1994, table 2): a pane half of whose bins went
+    through falls apart into specks with four, and stays whole with eight. Elsewhere
+    four are kept: a thin frame member, curved in the image, is crossed diagonally."""
+    if n_lab < 3 or not near.any():
+        return labels
+    n8, lab8 = cv2.connectedComponents(near, connectivity=8)
+    if n8 < 2:
+        return labels
+    sel = near.astype(bool)
+    pairs = np.unique(np.stack([lab8[sel], labels[sel]], axis=1), axis=0)
+    parent = np.arange(n_lab)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    first: dict[int, int] = {}
+    for g, lab in pairs:
+        g, lab = int(g), int(lab)
+        if g in first:
+            parent[find(lab)] = find(first[g])
+        else:
+            first[g] = lab
+    lut = np.array([find(i) for i in range(n_lab)], dtype=labels.dtype)
+    return lut[labels]
 
 
 def _joined_across_seam(labels: NDArray[np.int32], n_lab: int, proj: Projection,
@@ -254,24 +295,51 @@ def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
                 _, on_wall = box_classes(wall, proj, cls_img, g)
                 if on_wall > 0.2:
                     seps.append(0.5 * (first[hi] + second[lo]))
-        seps = sorted(set(np.round(seps, 1)))
-        if len(seps) >= 3:
-            steps = np.diff(seps)
-            step = float(np.median(steps[steps > 0.3])) if np.any(steps > 0.3) else 0.0
-            if step <= 0.3:
-                grids.append(None)
-                continue
-            # Least squares over every separator, so that the grid does not drift from
-            # the first one (positions are rounded to 0.1 m).
-            k = np.round((np.asarray(seps) - seps[0]) / step)
-            if np.ptp(k) >= 1:
-                step, x0 = (float(v) for v in np.polyfit(k, seps, 1))
-            else:
-                x0 = float(seps[0])
-            grids.append((x0, step))
-        else:
-            grids.append(None)
+        grids.append(_regular_grid(np.asarray(seps, dtype=np.float64)))
     return tuple(grids)
+
+
+#: The spacings a grid of separators is sought at (metres): a mullion pitch under
+#: 0.4 m is a frame's glazing bars, not panes a scan resolves.
+GRID_PITCH_RANGE_M = (0.4, 4.0)
+#: A pitch fits when the separators' phases at it agree this well (the comb's
+#: coherence, 1 when every separator is on the grid).
+GRID_MIN_COHERENCE = 0.8
+
+
+def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
+    """``(first position, spacing)`` of the regular grid the separator positions lie on,
+    or None (fewer than three separators, or no pitch that fits).
+
+    ``seps`` holds one position per pair of pieces with a strip of wall between them, so
+    a mullion that parts several pairs counts several times, and a stray gap once. The
+    pitch is the longest at which their phases agree (``|mean exp(2 pi i x / p)|`` at
+    least ``GRID_MIN_COHERENCE``): a comb, which a stray separator weakens but does not
+    move, where the median of the steps between neighbours jumps with one separator
+    more or less (issue 16: 1.01 or 1.20 m on the hall's 1.95 m curtain wall). The
+    longest, since every whole fraction of the pitch fits too. Pitch and first position
+    are then fitted by least squares over the separators on the grid.
+    """
+    xs = np.sort(np.asarray(seps, dtype=np.float64))
+    if len(xs) < 3 or np.ptp(xs) < GRID_PITCH_RANGE_M[0]:
+        return None
+    pitches = np.arange(GRID_PITCH_RANGE_M[0], GRID_PITCH_RANGE_M[1], 0.002)
+    phase = np.exp(2j * np.pi * (xs[None, :] - xs[0]) / pitches[:, None])
+    coherence = np.abs(phase.mean(axis=1))
+    fits = np.flatnonzero(coherence >= GRID_MIN_COHERENCE)
+    if len(fits) == 0:
+        return None
+    # the longest fitting pitch, at its local peak of coherence
+    k = int(fits[-1])
+    while k > 0 and coherence[k - 1] > coherence[k]:
+        k -= 1
+    step = float(pitches[k])
+    x0 = float(xs[0] + np.angle(phase[k].mean()) / (2 * np.pi) * step)
+    n = np.round((xs - x0) / step)
+    on = np.abs(xs - (x0 + n * step)) <= 0.25 * step
+    if np.ptp(n[on]) >= 1:
+        step, x0 = (float(v) for v in np.polyfit(n[on], xs[on], 1))
+    return x0, step
 
 
 def _on_grid(x: float, grid: tuple[float, float] | None, *, tol: float) -> bool:
@@ -373,6 +441,12 @@ def _overlap(a: list[float] | tuple[float, ...], b: tuple[float, float, float, f
     return min(a[1], b[1]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[2], b[2])
 
 
+#: A pane cut short is grown to its grid line across an occluded strip up to this share
+#: of the grid's step (the line is where the pane's edge can be; a strip of a whole step
+#: would be a pane of its own).
+GRID_COMPLETE_SHARE = 0.75
+
+
 def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                        cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
                        *, params: OpeningsParams) -> list[Opening]:
@@ -381,8 +455,11 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
     On a wall with a regular grid of mullions (transoms), a column standing in front of
     one hides the edge of the pane beside it: the pane is found only as far as the
     column's shadow. Where the strip between an edge and the next separator line beyond
-    it is mostly occluded, no more than ``bridge_m`` wide and free of other pieces, the
-    edge moves to that line. The grid comes from the separators seen elsewhere on the wall.
+    it is mostly occluded, free of other pieces and no wider than ``bridge_m`` or
+    ``GRID_COMPLETE_SHARE`` of the grid's step, whichever is more, the edge moves to that
+    line. The grid comes from the separators seen elsewhere on the wall. (A column's
+    shadow at oblique incidence is wider than the column: 1.1 m beside a 1.95 m pane of
+    the simulated hall, at 51 degrees.)
     """
     out = []
     for op in ops:
@@ -402,7 +479,7 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                 if side == 1 and line < edge + 0.05:
                     line += step
                 gap = abs(line - edge)
-                if not 0.05 <= gap <= params.bridge_m:
+                if not 0.05 <= gap <= max(params.bridge_m, GRID_COMPLETE_SHARE * step):
                     continue
                 strip = list(box)
                 strip[2 * axis], strip[2 * axis + 1] = sorted((edge, line))

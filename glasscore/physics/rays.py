@@ -41,6 +41,17 @@ DIM_RETURN_RATIO = 0.45
 #: hole (the far ends of a street, 70-76 degrees from the station, gave a dozen "openings"
 #: per scan in blank brick walls). Rays with returns behind the wall still count.
 GRAZING_COS = float(np.cos(np.radians(70.0)))
+#: Glass returns from the pane itself near normal incidence: measured on a real glass
+#: wall, 96 % of the rays at 0-5 degrees, 85 % at 5-10, 66 % at 10-15 and 42 % at 15-20,
+#: then 24 % and less (``real-glass-returns``: a dual-return lidar, where the returns
+#: behind the pane come as the ray's later echoes). Within ``NEAR_NORMAL_DEG`` a bin's
+#: rays are counted by their first returns, so a ray with a pane return and an echo
+#: behind it counts as one ray that went through, not as one of two points; and a
+#: window's bins there are joined into one opening diagonally too
+#: (:func:`glasscore.physics.openings.wall_openings`). Beyond it two echoes of one ray
+#: are mostly a mixed pixel at a frame's edge, and count as two points.
+NEAR_NORMAL_DEG = 20.0
+NEAR_NORMAL_COS = float(np.cos(np.radians(NEAR_NORMAL_DEG)))
 
 
 def covered_pixels(proj: Projection, /) -> NDArray[np.bool_]:
@@ -67,6 +78,8 @@ class Classes:
     n_behind: NDArray[np.int32]  # points behind their pixel's wall, per pixel
     #: Per point: on its wall and dim for its incidence (None without intensity).
     dim_on: NDArray[np.bool_] | None = None
+    #: Per pixel: on a wall, within ``NEAR_NORMAL_DEG`` of its normal (None: not worked out).
+    near_normal: NDArray[np.bool_] | None = None
 
     def image(self) -> NDArray[np.int8]:
         """0 = no wall or unknown, 1 on, 2 through, 3 occluded."""
@@ -87,6 +100,18 @@ def _class_count(pixel: NDArray[np.int32], cls: NDArray[np.int8], k: int, npx: i
         if sel.any():
             np.add.at(out, pixel[start:start + CHUNK][sel].astype(np.intp), 1)
     return out.astype(np.int32)
+
+
+def _first_count(pixel: NDArray[np.int32], return_number: NDArray[np.integer], npx: int,
+                 ) -> NDArray[np.int64]:
+    """First returns (return number 0 or 1: one per ray) per pixel, chunk by chunk."""
+    out = np.zeros(npx, dtype=np.int64)
+    for start in range(0, len(pixel), CHUNK):
+        pix = pixel[start:start + CHUNK]
+        sel = (np.asarray(return_number[start:start + CHUNK]) <= 1) & (pix >= 0)
+        if sel.any():
+            out += np.bincount(pix[sel], minlength=npx)
+    return out
 
 
 def _mask_count(pixel: NDArray[np.int32], mask: NDArray[np.bool_], npx: int,
@@ -179,7 +204,8 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
               previous: Classes | None = None,
               kept: list[int] | None = None,
               intensity: NDArray[np.floating] | None = None,
-              dim_below: float | None = None) -> Classes:
+              dim_below: float | None = None,
+              return_number: NDArray[np.integer] | None = None) -> Classes:
     """Classes for ``walls``. Given the ``previous`` result for a longer wall list of
     which ``kept`` are the survivors, only points of pixels whose wall changed are
     classified again.
@@ -189,7 +215,10 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
     towards a through pixel, wherever at
     least one point of the pixel lies behind the plane: glass that returns from the
     pane near normal incidence, with reflections or the space beyond behind it, looks
-    solid otherwise. A dark surface has nothing behind it and stays on the wall."""
+    solid otherwise. A dark surface has nothing behind it and stays on the wall.
+
+    With ``return_number`` (N,), a bin within ``NEAR_NORMAL_DEG`` of its wall's normal
+    counts its rays by their first returns (see ``NEAR_NORMAL_DEG``)."""
     n = points.shape[0]
     npx = proj.height * proj.width
     pix_wall = pixel_walls(proj, walls)
@@ -259,11 +288,21 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
         passed += np.where(n_behind > 0, n_dim_on, 0)
     empty = on_wall & (n_all == 0) & covered
     empty[empty] = _cos_incidence(proj, walls, pix_wall, np.flatnonzero(empty)) >= GRAZING_COS
-    through = on_wall & (((n_all > 0) & (passed > params.through_fraction * n_all)) | empty)
+    on_flat = np.flatnonzero(on_wall)
+    near_normal = np.zeros(npx, dtype=bool)
+    near_normal[on_flat] = _cos_incidence(proj, walls, pix_wall, on_flat) >= NEAR_NORMAL_COS
+    rays = n_all.astype(np.int64)
+    if return_number is not None and near_normal.any():
+        n_first = _first_count(proj.pixel, return_number, npx)
+        by_ray = near_normal & (n_first > 0)
+        rays[by_ray] = n_first[by_ray]
+        passed = np.where(by_ray, np.minimum(passed, rays), passed)
+    through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
     front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
     on_px = on_wall & (n_all > 0) & ~through & ~front
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
-                   front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on)
+                   front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on,
+                   near_normal=near_normal)
 
 
 def first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
