@@ -38,9 +38,9 @@ from a few centimetres off they smear. The comb's strength is the peak of the
 elevations' spectrum near ``1 / step`` (its *coherence*, 1 for a perfect comb), and the
 refined position is the one that maximises it: the height scanned first (its few best
 peaks kept), then each axis in turn, from coarse to fine steps. On the real rooms the
-coherence rises from 0.31 and 0.40 at the density estimate to 0.93 and 0.998, within
-0.5 mm of their origin; on simulated 0.2 degree stations from 0.04-0.07 to 0.94-0.99,
-within 1 mm. A scan without such a grid (a tilted or resampled frame, a spinning or
+coherence rises from 0.31 and 0.40 at the density estimate to 0.999, within 0.1 mm of
+their origin; on 37 simulated 0.2 degree stations from 0.04-0.07 to 0.94-0.99, within
+0.5 mm. A scan without such a grid (a tilted or resampled frame, a spinning or
 hand-held sensor with its rings at uneven elevations) keeps the density
 estimate: its coherence stays below ``GRID_MIN_COHERENCE``.
 """
@@ -198,7 +198,7 @@ GRID_BIN_DEG = 0.002
 #: off by one step times some range puts the points at that range back on the comb, so
 #: the height scan has side peaks: its ``GRID_CANDIDATES`` best, at least
 #: ``GRID_CANDIDATE_GAP_M`` apart, each go through the first of ``GRID_STAGES``, and the
-#: best of them through the rest. Each stage is an axis-by-axis search (z, x, y): the
+#: best of them through all of them. Each stage is an axis-by-axis search (z, x, y): the
 #: half-span of z and of x and y (metres), the step (metres) and the relative window
 #: around the step the peak is sought in.
 GRID_HEIGHT_SPAN_M = 0.15
@@ -313,7 +313,9 @@ def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /
         start = c + np.array([0.0, 0.0, offsets[k]])
         fits.append(_stages(pts, start, found[k][1], GRID_STAGES[:1]))
     best_fit = max(fits, key=lambda f: f[1])
-    c, best, step, widths = _stages(pts, best_fit[0], best_fit[2], GRID_STAGES[1:])
+    # the best again from its first stage: one pass of z, x and y leaves the height off
+    # by what x and y were off before them
+    c, best, step, widths = _stages(pts, best_fit[0], best_fit[2], GRID_STAGES)
     best, step = _comb_peak(pts, c, fmin=0.998 / step, fmax=1.002 / step,
                             bin_rad=step / 50, pad=16)
     if best < GRID_MIN_COHERENCE:
