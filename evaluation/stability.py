@@ -47,7 +47,8 @@ def probe(path: Path, scanner: NDArray[np.float64] | None, *, moves: int, seed: 
     params = glasscore.get_preset()
 
     def run(points: NDArray[np.float64], at: NDArray[np.float64]) -> glasscore.DetectionResult:
-        return glasscore.detect(points, scanner=at, params=params, intensity=scan.intensity)
+        return glasscore.detect(points, scanner=at, params=params, intensity=scan.intensity,
+                                return_number=scan.return_number)
 
     base = run(scan.points, s)
     rows = [("as given", len(base.windows), 0.0, 1.0)]
