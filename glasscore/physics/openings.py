@@ -13,6 +13,7 @@ keeps them apart. A plane whose "opening" covers most of it is reported as no wa
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import cv2
@@ -105,22 +106,31 @@ def _joined_diagonally(labels: NDArray[np.int32], n_lab: int, near: NDArray[np.u
     if n8 < 2:
         return labels
     sel = near.astype(bool)
-    pairs = np.unique(np.stack([lab8[sel], labels[sel]], axis=1), axis=0)
-    parent = np.arange(n_lab)
+    first: dict[int, int] = {}
+    pairs = []
+    for g, lab in np.unique(np.stack([lab8[sel], labels[sel]], axis=1), axis=0):
+        g, lab = int(g), int(lab)
+        if g in first:
+            pairs.append((first[g], lab))
+        else:
+            first[g] = lab
+    return _merged_labels(labels, n_lab, pairs)
+
+
+def _merged_labels(labels: NDArray[np.int32], n_lab: int,
+                   pairs: Iterable[tuple[int, int]]) -> NDArray[np.int32]:
+    """``labels`` (values below ``n_lab``) with the two labels of each pair made one, the
+    first's group's (union-find)."""
+    parent = list(range(n_lab))
 
     def find(i: int) -> int:
         while parent[i] != i:
             parent[i] = parent[parent[i]]
-            i = int(parent[i])
+            i = parent[i]
         return i
 
-    first: dict[int, int] = {}
-    for g, lab in pairs:
-        g, lab = int(g), int(lab)
-        if g in first:
-            parent[find(lab)] = find(first[g])
-        else:
-            first[g] = lab
+    for a, b in pairs:
+        parent[find(b)] = find(a)
     lut = np.array([find(i) for i in range(n_lab)], dtype=labels.dtype)
     return lut[labels]
 
@@ -137,18 +147,7 @@ def _joined_across_seam(labels: NDArray[np.int32], n_lab: int, proj: Projection,
              and a != b}
     if not pairs:
         return labels
-    parent = list(range(n_lab))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for a, b in pairs:
-        parent[find(b)] = find(a)
-    lut = np.array([find(i) for i in range(n_lab)], dtype=labels.dtype)
-    return lut[labels]
+    return _merged_labels(labels, n_lab, pairs)
 
 
 def _pixel_dirs(proj: Projection, flat: NDArray[np.int64], du: float = 0.5,
