@@ -101,7 +101,14 @@ def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
                         area: NDArray[np.float64], normals2: NDArray[np.float64],
                         cs: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
     """Each hypothesis' support: the area of the points within ``tol`` of its line and
-    facing it (normals within acos 0.85), summed block by block."""
+    facing it (normals within acos 0.85), summed block by block.
+
+    A point whose normal's horizontal part is 0.85 long or less faces no hypothesis
+    (``|n . n2| <= |n_xy|``, the lines' normals being unit vectors): it is left out before
+    the blocks (15-65 % of a round's evaluation points on the office sample, about half
+    the weighing's time)."""
+    facing = np.hypot(nxy[:, 0], nxy[:, 1]) > 0.85
+    xy, nxy, area = xy[facing], nxy[facing], area[facing]
     weight = np.zeros(len(cs))
     for start in range(0, len(xy), HYPOTHESIS_BLOCK):
         sl = slice(start, start + HYPOTHESIS_BLOCK)

@@ -319,3 +319,50 @@ def test_chunked_write_matches_one_piece_laspy_write(tmp_path, room, monkeypatch
     assert list(a.point_format.extra_dimension_names) == list(extra)
     # (Only the extra-bytes VLR's optional min/max statistics may differ: laspy grows
     # them per written chunk.)
+
+
+def _reference_hypothesis_weights(xy, nxy, area, normals2, cs, tol):
+    """The weighing before points facing no hypothesis were left out first."""
+    weight = np.zeros(len(cs))
+    for start in range(0, len(xy), walls_stage.HYPOTHESIS_BLOCK):
+        sl = slice(start, start + walls_stage.HYPOTHESIS_BLOCK)
+        on = (np.abs(xy[sl] @ normals2.T - cs) < tol) & (np.abs(nxy[sl] @ normals2.T) > 0.85)
+        weight += area[sl] @ on
+    return weight
+
+
+def test_hypothesis_weights_match_reference_and_find_the_same_walls(office, monkeypatch):
+    """Leaving out the points that face no hypothesis changes no weight beyond rounding,
+    and the wall search finds the same walls as with every point weighed."""
+    pts, s, inten = office
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(-5, 5, (20_000, 2))
+    nxy = rng.normal(size=(20_000, 2))
+    nxy /= np.linalg.norm(nxy, axis=1)[:, None]
+    nxy[::3] *= rng.uniform(0, 0.9, (len(nxy[::3]), 1))  # short or zero normals
+    nxy[::7] = 0.0
+    area = rng.uniform(0.001, 0.01, 20_000)
+    ang = rng.uniform(0, np.pi, 300)
+    normals2 = np.c_[np.cos(ang), np.sin(ang)]
+    cs = rng.uniform(-5, 5, 300)
+    fast = walls_stage._hypothesis_weights(xy, nxy, area, normals2, cs, 0.05)
+    ref = _reference_hypothesis_weights(xy, nxy, area, normals2, cs, 0.05)
+    assert np.allclose(fast, ref, rtol=1e-12, atol=1e-15) and ref.max() > 0
+
+    params = get_preset("physics")
+    proj = glasscore.pipeline.project_for(pts, s, params, intensity=inten)
+    rows = proj.pixel >= 0
+    normals = walls_stage.sample_normals(pts, s, proj, proj.pixel[rows])
+
+    def search():
+        return walls_stage.find_walls(pts[rows] - s, normals, params=params.openings,
+                                      step_deg=proj.deg_per_px / 2,
+                                      n_total=int(rows.sum()))
+
+    got = search()
+    monkeypatch.setattr(walls_stage, "_hypothesis_weights", _reference_hypothesis_weights)
+    want = search()
+    assert len(got) == len(want) >= 4
+    for a, b in zip(got, want, strict=True):
+        assert np.allclose(a.normal, b.normal) and a.c == pytest.approx(b.c)
+        assert a.u_range == pytest.approx(b.u_range) and a.z_range == pytest.approx(b.z_range)
