@@ -38,6 +38,7 @@ from glasscore.physics.rays import (
     Classes,
     classify,
     covered_pixels,
+    first_return_count,
     first_surface,
     typical_intensity,
 )
@@ -87,6 +88,9 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     dim_below = (DIM_RETURN_RATIO * typical
                  if typical is not None and params.dim_returns else None)
 
+    # The rays of each bin, where several returns of one ray are told apart.
+    first_returns = (None if return_number is None
+                     else first_return_count(proj.pixel, return_number, npx))
     # Classify, collect openings; drop planes that turn out to be no walls and redo.
     cl: Classes | None = None
     kept: list[int] | None = None
@@ -94,7 +98,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         previous, cl = cl, None  # let the old classes go as soon as the new ones exist
         cl = classify(points, scanner, proj, walls, covered, params=params, previous=previous,
                       kept=kept, intensity=intensity, dim_below=dim_below,
-                      return_number=return_number)
+                      first_returns=first_returns)
         del previous
         cls_img = cl.image()
         openings: list[Opening] = []
@@ -110,6 +114,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         kept = [k for k in range(len(walls)) if k not in not_walls]
         walls = [walls[k] for k in kept]
     assert cl is not None
+    del first_returns
     if params.refine_edges or params.split_frames:
         glass_below = (None if intensity is None or typical is None
                        else DIM_RETURN_RATIO * typical)

@@ -102,16 +102,17 @@ def _class_count(pixel: NDArray[np.int32], cls: NDArray[np.int8], k: int, npx: i
     return out.astype(np.int32)
 
 
-def _first_count(pixel: NDArray[np.int32], return_number: NDArray[np.integer], npx: int,
-                 ) -> NDArray[np.int64]:
-    """First returns (return number 0 or 1: one per ray) per pixel, chunk by chunk."""
+def first_return_count(pixel: NDArray[np.int32], return_number: NDArray[np.integer],
+                       npx: int, /) -> NDArray[np.int32]:
+    """First returns (return number 0 or 1: one per ray) per pixel, chunk by chunk: the
+    rays of each bin, for :func:`classify`."""
     out = np.zeros(npx, dtype=np.int64)
     for start in range(0, len(pixel), CHUNK):
         pix = pixel[start:start + CHUNK]
         sel = (np.asarray(return_number[start:start + CHUNK]) <= 1) & (pix >= 0)
         if sel.any():
             out += np.bincount(pix[sel], minlength=npx)
-    return out
+    return out.astype(np.int32)
 
 
 def _mask_count(pixel: NDArray[np.int32], mask: NDArray[np.bool_], npx: int,
@@ -205,7 +206,7 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
               kept: list[int] | None = None,
               intensity: NDArray[np.floating] | None = None,
               dim_below: float | None = None,
-              return_number: NDArray[np.integer] | None = None) -> Classes:
+              first_returns: NDArray[np.int32] | None = None) -> Classes:
     """Classes for ``walls``. Given the ``previous`` result for a longer wall list of
     which ``kept`` are the survivors, only points of pixels whose wall changed are
     classified again.
@@ -217,8 +218,9 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
     pane near normal incidence, with reflections or the space beyond behind it, looks
     solid otherwise. A dark surface has nothing behind it and stays on the wall.
 
-    With ``return_number`` (N,), a bin within ``NEAR_NORMAL_DEG`` of its wall's normal
-    counts its rays by their first returns (see ``NEAR_NORMAL_DEG``)."""
+    With ``first_returns`` (H * W, :func:`first_return_count`), a bin within
+    ``NEAR_NORMAL_DEG`` of its wall's normal counts its rays by their first returns (see
+    ``NEAR_NORMAL_DEG``)."""
     n = points.shape[0]
     npx = proj.height * proj.width
     pix_wall = pixel_walls(proj, walls)
@@ -291,11 +293,10 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
     on_flat = np.flatnonzero(on_wall)
     near_normal = np.zeros(npx, dtype=bool)
     near_normal[on_flat] = _cos_incidence(proj, walls, pix_wall, on_flat) >= NEAR_NORMAL_COS
-    rays = n_all.astype(np.int64)
-    if return_number is not None and near_normal.any():
-        n_first = _first_count(proj.pixel, return_number, npx)
-        by_ray = near_normal & (n_first > 0)
-        rays[by_ray] = n_first[by_ray]
+    rays = n_all.copy()
+    if first_returns is not None and near_normal.any():
+        by_ray = near_normal & (first_returns > 0)
+        rays[by_ray] = first_returns[by_ray]
         passed = np.where(by_ray, np.minimum(passed, rays), passed)
     through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
     front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
