@@ -38,9 +38,9 @@ from a few centimetres off they smear. The comb's strength is the peak of the
 elevations' spectrum near ``1 / step`` (its *coherence*, 1 for a perfect comb), and the
 refined position is the one that maximises it: the height scanned first (its few best
 peaks kept), then each axis in turn, from coarse to fine steps. On the real rooms the
-coherence rises from 0.31 and 0.40 at the density estimate to 0.999, within 0.1 mm of
+coherence rises from 0.31 and 0.40 at the density estimate to 0.999, within 0.2 mm of
 their origin; on 37 simulated 0.2 degree stations from 0.04-0.07 to 0.94-0.99, within
-0.5 mm. A scan without such a grid (a tilted or resampled frame, a spinning or
+1 mm. A scan without such a grid (a tilted or resampled frame, a spinning or
 hand-held sensor with its rings at uneven elevations) keeps the density
 estimate: its coherence stays below ``GRID_MIN_COHERENCE``.
 """
@@ -191,6 +191,13 @@ GRID_MIN_COHERENCE = 0.5
 #: to coarse 5 degree ones; and the bin of the elevation histogram there.
 GRID_STEP_RANGE_DEG = (0.02, 5.0)
 GRID_BIN_DEG = 0.002
+#: The elevations' histogram has ``bins`` per step in each stage of the search, and its
+#: FFT is zero-padded ``pad`` times (:data:`GRID_COARSE`: a phase resolution of 22.5
+#: degrees, which lowers a perfect comb's peak by 0.6 %, for the centimetre stages; 50
+#: per step for the sub-millimetre ones, whose moves shift an elevation by less than a
+#: coarse bin; the final peak is read with 16 times the padding).
+GRID_COARSE = (16, 2)
+GRID_FINE = (50, 4)
 #: The search: first the height alone, over ``GRID_HEIGHT_SPAN_M`` either way in steps
 #: of ``GRID_HEIGHT_INC_M``, the peak sought within ``GRID_START_WINDOW`` of the step
 #: found at the start (the height is what the density fit gets most wrong, and seen from
@@ -199,16 +206,16 @@ GRID_BIN_DEG = 0.002
 #: the height scan has side peaks: its ``GRID_CANDIDATES`` best, at least
 #: ``GRID_CANDIDATE_GAP_M`` apart, each go through the first of ``GRID_STAGES``, and the
 #: best of them through all of them. Each stage is an axis-by-axis search (z, x, y): the
-#: half-span of z and of x and y (metres), the step (metres) and the relative window
-#: around the step the peak is sought in.
+#: half-span of z and of x and y (metres), the step (metres), the relative window
+#: around the step the peak is sought in, and the histogram's (bins, pad).
 GRID_HEIGHT_SPAN_M = 0.15
 GRID_HEIGHT_INC_M = 0.002
 GRID_START_WINDOW = 0.08
 GRID_CANDIDATES = 4
 GRID_CANDIDATE_GAP_M = 0.01
-GRID_STAGES = (((0.03, 0.03), 0.001, 0.01),
-               ((0.003, 0.003), 0.0002, 0.005),
-               ((0.0004, 0.0004), 0.00004, 0.002))
+GRID_STAGES = (((0.03, 0.03), 0.001, 0.01, GRID_COARSE),
+               ((0.003, 0.003), 0.0002, 0.005, GRID_FINE),
+               ((0.0004, 0.0004), 0.00004, 0.002, GRID_FINE))
 
 
 @dataclass(frozen=True)
@@ -246,31 +253,33 @@ def _comb_peak(points: NDArray[np.float64], position: NDArray[np.float64], *,
 
 
 def _scan(pts: NDArray[np.float64], c: NDArray[np.float64], step: float, axis: int,
-          span: float, inc: float, window: float,
+          span: float, inc: float, window: float, hist: tuple[int, int],
           ) -> tuple[NDArray[np.float64], list[tuple[float, float]]]:
-    """The comb's (coherence, step) with ``c`` moved along ``axis`` by each offset."""
+    """The comb's (coherence, step) with ``c`` moved along ``axis`` by each offset, from
+    a histogram of ``hist`` = (bins per step, padding)."""
     offsets = np.arange(-span, span + inc / 2, inc)
     found = []
     for off in offsets:
         moved = c.copy()
         moved[axis] += off
         found.append(_comb_peak(pts, moved, fmin=(1 - window) / step,
-                                fmax=(1 + window) / step, bin_rad=step / 50))
+                                fmax=(1 + window) / step, bin_rad=step / hist[0],
+                                pad=hist[1]))
     return offsets, found
 
 
 def _stages(pts: NDArray[np.float64], c: NDArray[np.float64], step: float,
-            stages: tuple[tuple[tuple[float, float], float, float], ...],
+            stages: tuple[tuple[tuple[float, float], float, float, tuple[int, int]], ...],
             ) -> tuple[NDArray[np.float64], float, float, NDArray[np.float64]]:
     """``c`` after the axis-by-axis ``stages``: (position, coherence, step, the half-widths
     of the last stage's offsets within three sampling-noise units of the best)."""
     c = c.copy()
     best = 0.0
     widths = np.zeros(3)
-    for (span_z, span_xy), inc, window in stages:
+    for (span_z, span_xy), inc, window, hist in stages:
         for axis in (2, 0, 1):
             offsets, found = _scan(pts, c, step, axis, span_z if axis == 2 else span_xy,
-                                   inc, window)
+                                   inc, window, hist)
             coh = np.array([v for v, _ in found])
             k = int(np.argmax(coh))
             c[axis] += offsets[k]
@@ -300,7 +309,7 @@ def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /
     if not np.isfinite(step):
         return None
     offsets, found = _scan(pts, c, step, 2, GRID_HEIGHT_SPAN_M, GRID_HEIGHT_INC_M,
-                           GRID_START_WINDOW)
+                           GRID_START_WINDOW, GRID_COARSE)
     coh = np.array([v for v, _ in found])
     picks: list[int] = []
     for k in np.argsort(-coh, kind="stable"):
