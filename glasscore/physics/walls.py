@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore import kernels
 from glasscore.geometry import weighted_median
 from glasscore.params import OpeningsParams
 from glasscore.projection import CHUNK, Projection
@@ -92,29 +93,18 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     return out
 
 
-#: Points per block when weighing the RANSAC hypotheses: the (points x hypotheses) masks
-#: of a block take a few MB, where those of all 60,000 evaluation points took ~0.5 GB.
-HYPOTHESIS_BLOCK = 4096
-
-
 def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
                         area: NDArray[np.float64], normals2: NDArray[np.float64],
                         cs: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
     """Each hypothesis' support: the area of the points within ``tol`` of its line and
-    facing it (normals within acos 0.85), summed block by block.
+    facing it (normals within acos 0.85), from :func:`glasscore.kernels.hypothesis_weights`.
 
     A point whose normal's horizontal part is 0.85 long or less faces no hypothesis
-    (``|n . n2| <= |n_xy|``, the lines' normals being unit vectors): it is left out before
-    the blocks (15-65 % of a round's evaluation points on the office sample, about half
-    the weighing's time)."""
+    (``|n . n2| <= |n_xy|``, the lines' normals being unit vectors): it is left out first
+    (15-65 % of a round's evaluation points on the office sample)."""
     facing = np.hypot(nxy[:, 0], nxy[:, 1]) > 0.85
-    xy, nxy, area = xy[facing], nxy[facing], area[facing]
-    weight = np.zeros(len(cs))
-    for start in range(0, len(xy), HYPOTHESIS_BLOCK):
-        sl = slice(start, start + HYPOTHESIS_BLOCK)
-        on = (np.abs(xy[sl] @ normals2.T - cs) < tol) & (np.abs(nxy[sl] @ normals2.T) > 0.85)
-        weight += area[sl] @ on
-    return weight
+    return kernels.hypothesis_weights(xy[facing], nxy[facing], area[facing], normals2, cs,
+                                      tol, 0.85)
 
 
 #: The search ends when the best hypothesis left holds less than this share of

@@ -324,8 +324,8 @@ def test_chunked_write_matches_one_piece_laspy_write(tmp_path, room, monkeypatch
 def _reference_hypothesis_weights(xy, nxy, area, normals2, cs, tol):
     """The weighing before points facing no hypothesis were left out first."""
     weight = np.zeros(len(cs))
-    for start in range(0, len(xy), walls_stage.HYPOTHESIS_BLOCK):
-        sl = slice(start, start + walls_stage.HYPOTHESIS_BLOCK)
+    for start in range(0, len(xy), 4096):
+        sl = slice(start, start + 4096)
         on = (np.abs(xy[sl] @ normals2.T - cs) < tol) & (np.abs(nxy[sl] @ normals2.T) > 0.85)
         weight += area[sl] @ on
     return weight
