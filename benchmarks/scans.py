@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 log = logging.getLogger(__name__)
 
 #: Size name -> angular step (degrees) of the simulated office scan; about 1.35 M,
-#: 10.1 M and 41.6 M points.
-SIZES: dict[str, float] = {"1m": 0.2, "10m": 0.073, "40m": 0.036}
+#: 10.1 M, 41.6 M and 201 M points.
+SIZES: dict[str, float] = {"1m": 0.2, "10m": 0.073, "40m": 0.036, "200m": 0.0164}
 LAYOUT = "office"
 SEED = 1
 
@@ -55,7 +55,8 @@ def simulator_hash() -> str:
 
 
 def bench_scan(size: str, /) -> BenchScan:
-    """The cached scan of ``size``, simulating it first if needed (40 M: about a minute).
+    """The cached scan of ``size``, simulating it first if needed (40 M: about a minute,
+    200 M: about 4 GB of LAS and several minutes).
 
     Raises
     ------

@@ -48,21 +48,10 @@ def compiled() -> bool:
     return _numba() is not None
 
 
-def _hypothesis_weights_py(x: Any, y: Any, nx: Any, ny: Any, area: Any, n0: Any, n1: Any,
-                           cs: Any, tol: float, cos_min: float, out: Any) -> None:
-    for i in range(len(x)):
-        xi, yi, nxi, nyi, ai = x[i], y[i], nx[i], ny[i], area[i]
-        for h in range(len(cs)):
-            d = xi * n0[h] + yi * n1[h] - cs[h]
-            f = nxi * n0[h] + nyi * n1[h]
-            if abs(d) < tol and abs(f) > cos_min:
-                out[h] += ai
+_compiled: dict[str, Callable[..., Any]] = {}
 
 
-_compiled: dict[str, Callable[..., None]] = {}
-
-
-def _kernel(fn: Callable[..., None], use_numba: bool | None, /) -> Callable[..., None] | None:
+def _kernel(fn: Callable[..., Any], use_numba: bool | None, /) -> Callable[..., Any] | None:
     """``fn`` compiled, or None for the numpy version (``use_numba`` None: compiled where
     numba is available; True: compiled or an error)."""
     numba = _numba() if use_numba is not False else None
@@ -75,26 +64,47 @@ def _kernel(fn: Callable[..., None], use_numba: bool | None, /) -> Callable[...,
     return _compiled[fn.__name__]
 
 
+def _hypothesis_weights_py(xy: Any, nxy: Any, area: Any, ev: Any, n0: Any, n1: Any, cs: Any,
+                           tol: float, cos_min: float, out: Any) -> None:
+    for j in range(len(ev)):
+        i = ev[j]
+        nxi, nyi = nxy[i, 0], nxy[i, 1]
+        if np.sqrt(nxi * nxi + nyi * nyi) <= cos_min:
+            continue  # faces no line: |n . n2| <= |n_xy| for unit n2
+        xi, yi, ai = xy[i, 0], xy[i, 1], area[i]
+        for h in range(len(cs)):
+            d = xi * n0[h] + yi * n1[h] - cs[h]
+            f = nxi * n0[h] + nyi * n1[h]
+            if abs(d) < tol and abs(f) > cos_min:
+                out[h] += ai
+
+
 #: Points per block of the numpy version: its (points x hypotheses) masks take a few MB
 #: a block, where those of all 60,000 evaluation points took ~0.5 GB.
 HYPOTHESIS_BLOCK = 4096
 
 
 def hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
-                       area: NDArray[np.float64], normals2: NDArray[np.float64],
-                       cs: NDArray[np.float64], tol: float, cos_min: float, /, *,
-                       use_numba: bool | None = None) -> NDArray[np.float64]:
-    """For each line ``normals2[h] . p = cs[h]``: the summed ``area`` of the points ``xy``
-    within ``tol`` of it whose normals ``nxy`` face it (``|nxy . normals2[h]| >
-    cos_min``). ``use_numba`` None: compiled where available."""
+                       area: NDArray[np.float64], ev: NDArray[np.integer],
+                       normals2: NDArray[np.float64], cs: NDArray[np.float64], tol: float,
+                       cos_min: float, /, *, use_numba: bool | None = None,
+                       ) -> NDArray[np.float64]:
+    """For each line ``normals2[h] . p = cs[h]``: the summed ``area`` of the points
+    ``xy[ev]`` within ``tol`` of it whose normals ``nxy[ev]`` face it (``|nxy .
+    normals2[h]| > cos_min``). A point whose normal's horizontal part is ``cos_min`` long
+    or shorter faces no line and is skipped first. ``use_numba`` None: compiled where
+    available."""
     kern = _kernel(_hypothesis_weights_py, use_numba)
     if kern is not None:
         out = np.zeros(len(cs))
         col = np.ascontiguousarray
-        kern(col(xy[:, 0]), col(xy[:, 1]), col(nxy[:, 0]), col(nxy[:, 1]),
-             col(area, dtype=np.float64), col(normals2[:, 0]), col(normals2[:, 1]),
+        kern(xy, nxy, area, col(ev, dtype=np.int64), col(normals2[:, 0]), col(normals2[:, 1]),
              col(cs, dtype=np.float64), float(tol), float(cos_min), out)
         return out
+    nxy = nxy[ev]
+    facing = np.sqrt(nxy[:, 0] * nxy[:, 0] + nxy[:, 1] * nxy[:, 1]) > cos_min
+    sel = ev[facing]
+    xy, nxy, area = xy[sel], nxy[facing], area[sel]
     weight = np.zeros(len(cs))
     for start in range(0, len(xy), HYPOTHESIS_BLOCK):
         sl = slice(start, start + HYPOTHESIS_BLOCK)
@@ -102,3 +112,184 @@ def hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
               & (np.abs(nxy[sl] @ normals2.T) > cos_min))
         weight += area[sl] @ on
     return weight
+
+
+def _direction_pass_py(points: Any, sx: float, sy: float, sz: float, stride: int,
+                       fine: float, h: int, w: int, bits: Any, coarse: Any,
+                       el_out: Any) -> tuple[int, int]:
+    distinct = 0
+    m = 0
+    for i in range(0, points.shape[0], stride):
+        x = points[i, 0] - sx
+        y = points[i, 1] - sy
+        z = points[i, 2] - sz
+        r = np.sqrt(x * x + y * y + z * z)
+        if not (np.isfinite(r) and r > 0):
+            continue
+        az = np.degrees(np.arctan2(y, x))
+        el = np.degrees(np.arcsin(min(max(z / r, -1.0), 1.0)))
+        row = min(max(int((90.0 - el) / fine), 0), h - 1)
+        col = min(max(int((az + 180.0) / fine), 0), w - 1)
+        key = row * w + col
+        byte = key >> 3
+        bit = np.uint8(1 << (key & 7))
+        if bits[byte] & bit == 0:
+            bits[byte] |= bit
+            distinct += 1
+        crow = min(max(int(90.0 - el), 0), 179)
+        ccol = min(max(int(az + 180.0), 0), 359)
+        coarse[crow * 360 + ccol] = True
+        el_out[m] = el
+        m += 1
+    return distinct, m
+
+
+def direction_pass(points: NDArray[np.float64], scanner: NDArray[np.float64], stride: int,
+                   fine: float, /, *, use_numba: bool | None = None,
+                   ) -> tuple[int, NDArray[np.bool_], NDArray[np.float64]]:
+    """Over every ``stride``-th point with a finite, non-zero range from ``scanner``: the
+    number of distinct cells of a ``fine``-degree azimuth/elevation grid they fall in,
+    the occupied 1-degree cells (180 x 360, flat), and their elevations in degrees."""
+    h, w = round(180 / fine), round(360 / fine)
+    coarse = np.zeros(180 * 360, dtype=bool)
+    kern = _kernel(_direction_pass_py, use_numba)
+    if kern is not None:
+        bits = np.zeros((h * w + 7) // 8, dtype=np.uint8)
+        el = np.empty((points.shape[0] + stride - 1) // stride)
+        s = np.asarray(scanner, dtype=np.float64)
+        distinct, m = kern(points, float(s[0]), float(s[1]), float(s[2]), int(stride),
+                           float(fine), h, w, bits, coarse, el)
+        return int(distinct), coarse, el[:m]
+    from glasscore.projection import CHUNK
+
+    keys = []
+    els = []
+    sample = points[::stride]
+    for start in range(0, len(sample), CHUNK):
+        rel = sample[start:start + CHUNK] - scanner
+        x, y, z = rel[:, 0], rel[:, 1], rel[:, 2]
+        r = np.sqrt(x * x + y * y + z * z)
+        ok = np.isfinite(r) & (r > 0)
+        az = np.degrees(np.arctan2(y[ok], x[ok]))
+        el_ = np.degrees(np.arcsin(np.clip(z[ok] / r[ok], -1, 1)))
+        row = np.clip(((90.0 - el_) / fine).astype(np.int64), 0, h - 1)
+        col = np.clip(((az + 180.0) / fine).astype(np.int64), 0, w - 1)
+        keys.append(row * w + col)
+        crow = np.clip((90.0 - el_).astype(np.int64), 0, 179)
+        ccol = np.clip((az + 180.0).astype(np.int64), 0, 359)
+        coarse[crow * 360 + ccol] = True
+        els.append(el_)
+    if not keys:
+        return 0, coarse, np.zeros(0)
+    k = np.sort(np.concatenate(keys))
+    distinct = 1 + int(np.count_nonzero(k[1:] != k[:-1])) if len(k) else 0
+    return distinct, coarse, np.concatenate(els)
+
+
+def _pixel_sums_py(points: Any, pixel: Any, lut: Any, sx: float, sy: float, sz: float,
+                   acc: Any) -> None:
+    for i in range(points.shape[0]):
+        p = pixel[i]
+        if p < 0:
+            continue
+        k = lut[p]
+        if k < 0:
+            continue
+        acc[0, k] += points[i, 0] - sx
+        acc[1, k] += points[i, 1] - sy
+        acc[2, k] += points[i, 2] - sz
+        acc[3, k] += 1.0
+
+
+def pixel_sums(points: NDArray[np.float64], pixel: NDArray[np.integer],
+               lut: NDArray[np.int64], scanner: NDArray[np.float64], n_slots: int, /, *,
+               use_numba: bool | None = None) -> NDArray[np.float64]:
+    """(4, ``n_slots``): the summed x, y, z relative to ``scanner`` and the count of the
+    points whose bin ``pixel`` maps to a slot ``lut[pixel] >= 0`` (``lut`` has a spare
+    last entry of -1 for pixel -1). Points in chunks of ``CHUNK`` for the numpy version."""
+    acc = np.zeros((4, n_slots))
+    kern = _kernel(_pixel_sums_py, use_numba)
+    if kern is not None:
+        s = np.asarray(scanner, dtype=np.float64)
+        kern(points, pixel, lut, float(s[0]), float(s[1]), float(s[2]), acc)
+        return acc
+    from glasscore.projection import CHUNK
+
+    for start in range(0, len(points), CHUNK):
+        ids = lut[pixel[start:start + CHUNK]]
+        ok = ids >= 0
+        if not ok.any():
+            continue
+        block = points[start:start + CHUNK][ok]
+        ids = ids[ok]
+        acc[3] += np.bincount(ids, minlength=n_slots)
+        for k in range(3):
+            acc[k] += np.bincount(ids, weights=block[:, k] - scanner[k], minlength=n_slots)
+    return acc
+
+
+def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, out: Any) -> None:
+    cen = np.empty((5, 3))
+    for k in range(len(pixels)):
+        row, col = pixels[k] // w, pixels[k] % w
+        if row <= 0 or row >= h - 1:
+            continue
+        ring = (row * w + col, row * w + (col + 1) % w, row * w + (col - 1) % w,
+                (row + 1) * w + col, (row - 1) * w + col)
+        ok = True
+        for j in range(5):
+            s = lut[ring[j]]
+            c = acc[3, s]
+            if c <= 0:
+                ok = False
+                break
+            for a in range(3):
+                cen[j, a] = acc[a, s] / c
+        if not ok:
+            continue
+        r0 = np.sqrt(cen[0, 0] ** 2 + cen[0, 1] ** 2 + cen[0, 2] ** 2)
+        for j in range(1, 5):
+            rj = np.sqrt(cen[j, 0] ** 2 + cen[j, 1] ** 2 + cen[j, 2] ** 2)
+            if not abs(rj - r0) < 0.1 * r0:
+                ok = False
+        if not ok:
+            continue
+        ax, ay, az = cen[1, 0] - cen[2, 0], cen[1, 1] - cen[2, 1], cen[1, 2] - cen[2, 2]
+        bx, by, bz = cen[3, 0] - cen[4, 0], cen[3, 1] - cen[4, 1], cen[3, 2] - cen[4, 2]
+        nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm > 0:
+            out[k, 0], out[k, 1], out[k, 2] = nx / norm, ny / norm, nz / norm
+
+
+def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
+                 pixels: NDArray[np.int64], h: int, w: int, /, *,
+                 use_numba: bool | None = None) -> NDArray[np.float32]:
+    """Unit normals (K, 3), float32, at the flat ``pixels`` of an ``h`` x ``w`` grid, from
+    the centroids (``acc``, :func:`pixel_sums`, slots by ``lut``) of the four neighbours:
+    ``(right - left) x (down - up)``, azimuth wrapping around. Zero in the first and last
+    row, where a neighbour is empty, or where a neighbour's range differs from the
+    pixel's by 10 % or more (a depth jump: an edge, not a surface)."""
+    out = np.zeros((len(pixels), 3), dtype=np.float32)
+    kern = _kernel(_ring_normals_py, use_numba)
+    if kern is not None:
+        kern(acc, lut, np.ascontiguousarray(pixels, dtype=np.int64), int(h), int(w), out)
+        return out
+    row, col = np.divmod(np.asarray(pixels, dtype=np.int64), w)
+    r_up, r_dn = np.clip(row - 1, 0, h - 1), np.clip(row + 1, 0, h - 1)
+    c_l, c_r = np.mod(col - 1, w), np.mod(col + 1, w)
+    ring = [row * w + col, row * w + c_r, row * w + c_l, r_dn * w + col, r_up * w + col]
+    cnt = acc[3]
+    cen = (acc[:3] / np.maximum(cnt, 1)).T
+    here, right, left, down, up = (cen[lut[p]] for p in ring)
+    good = (row > 0) & (row < h - 1)
+    for p in ring:
+        good &= cnt[lut[p]] > 0
+    rng_ = np.linalg.norm(here, axis=1)
+    for nb in (right, left, down, up):
+        good &= np.abs(np.linalg.norm(nb, axis=1) - rng_) < 0.1 * rng_
+    n = np.cross(right - left, down - up)
+    norm = np.linalg.norm(n, axis=1)
+    good &= norm > 0
+    out[good] = (n[good] / norm[good, None]).astype(np.float32)
+    return out

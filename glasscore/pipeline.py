@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from glasscore.checks import as_points, as_position, check_scanner_near
+from glasscore.checks import as_points, as_position, check_scanner_near, finite_bounds
 from glasscore.errors import EmptyCloudError, ScannerPositionError
 from glasscore.frustum import grow_box, region_indices
 from glasscore.geometry import in_rectangle_slab, rectangle_from_points, rectangle_from_polygon
@@ -207,12 +207,15 @@ MIN_EXTENT_M = 0.01
 
 
 def _check_extent(pts: NDArray[np.float64]) -> None:
-    """Refuse a cloud whose finite points all lie at one spot (degenerate geometry)."""
-    fin = pts[np.all(np.isfinite(pts), axis=1)]
-    extent = float(np.max(np.ptp(fin, axis=0))) if len(fin) else 0.0
+    """Refuse a cloud whose finite points all lie at one spot (degenerate geometry).
+
+    From the blockwise bounds: a copy of the finite rows took 1 GB at 40 M points."""
+    bounds = finite_bounds(pts)
+    extent = float(np.max(bounds[1] - bounds[0])) if bounds is not None else 0.0
     if extent < MIN_EXTENT_M:
+        n_fin = 0 if bounds is None else int(np.count_nonzero(np.isfinite(pts).all(axis=1)))
         raise EmptyCloudError(
-            f"all {len(fin)} finite points lie within {extent * 1000:.1f} mm of each other: "
+            f"all {n_fin} finite points lie within {extent * 1000:.1f} mm of each other: "
             "there is no geometry to find windows in (a wrong unit or a collapsed export?)")
 
 

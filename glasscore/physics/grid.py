@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from glasscore.projection import CHUNK
+from glasscore import kernels
 
 STEP_SAMPLE = 1_000_000
 
@@ -24,42 +24,24 @@ def estimate_step_deg(points: NDArray[np.float64], scanner: NDArray[np.float64],
     covers is the area of the occupied 1 degree cells. ``step = sqrt(solid angle / rays)``.
     Above ``STEP_SAMPLE`` points every k-th point is used and the count of directions
     scaled by k, which holds for any point order (but cannot see exact duplicates).
-    Works through the cloud in chunks; non-finite rows are skipped.
+    Non-finite rows are skipped. One pass (:func:`glasscore.kernels.direction_pass`).
     """
-    fine = 0.02
-    h, w = round(180 / fine), round(360 / fine)
-    keys = []
-    coarse = np.zeros(180 * 360, dtype=bool)
+    return _step_and_elevations(points, scanner)[0]
+
+
+def _step_and_elevations(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
+                         ) -> tuple[float, NDArray[np.float64]]:
+    """:func:`estimate_step_deg`, and the elevations (degrees) of the points it used."""
     stride = max(1, len(points) // STEP_SAMPLE)
-    sample = points[::stride]
-    for start in range(0, len(sample), CHUNK):
-        rel = sample[start:start + CHUNK] - scanner
-        x, y, z = rel[:, 0], rel[:, 1], rel[:, 2]
-        r = np.sqrt(x * x + y * y + z * z)
-        ok = np.isfinite(r) & (r > 0)
-        az = np.degrees(np.arctan2(y[ok], x[ok]))
-        el = np.degrees(np.arcsin(np.clip(z[ok] / r[ok], -1, 1)))
-        row = np.clip(((90.0 - el) / fine).astype(np.int64), 0, h - 1)
-        col = np.clip(((az + 180.0) / fine).astype(np.int64), 0, w - 1)
-        keys.append(row * w + col)
-        crow = np.clip((90.0 - el).astype(np.int64), 0, 179)
-        ccol = np.clip((az + 180.0).astype(np.int64), 0, 359)
-        coarse[crow * 360 + ccol] = True
-    n_dirs = _count_distinct(np.concatenate(keys)) * stride if keys else 0
+    distinct, coarse, el = kernels.direction_pass(points, np.asarray(scanner, dtype=np.float64),
+                                                  stride, 0.02)
+    n_dirs = distinct * stride
     rows = np.flatnonzero(coarse) // 360
     el_c = np.radians(90.0 - (rows + 0.5))
     solid = float(np.sum(np.cos(el_c))) * np.radians(1.0) ** 2
     if n_dirs < 10 or solid <= 0:
-        return 0.1
-    return float(np.degrees(np.sqrt(solid / n_dirs)))
-
-
-def _count_distinct(values: NDArray[np.int64], /) -> int:
-    """Number of distinct values (a sort: numpy's hash-based ``unique`` is slower here)."""
-    if len(values) == 0:
-        return 0
-    s = np.sort(values)
-    return 1 + int(np.count_nonzero(s[1:] != s[:-1]))
+        return 0.1, el
+    return float(np.degrees(np.sqrt(solid / n_dirs))), el
 
 
 #: The bin sizes the grid is chosen from: 0.1 degree times powers of 2^(1/16), 4.4 % apart.
@@ -83,7 +65,10 @@ def auto_deg_per_px(points: NDArray[np.float64], scanner: NDArray[np.float64], /
                     points_per_px: float) -> float:
     """Bin size that puts about ``points_per_px`` rays into each bin, on the ladder of
     :func:`snap_to_ladder`."""
-    step = estimate_step_deg(points, scanner)
+    return _snapped(estimate_step_deg(points, scanner), points_per_px)
+
+
+def _snapped(step: float, points_per_px: float, /) -> float:
     return float(np.clip(snap_to_ladder(step * np.sqrt(points_per_px)), 0.02, 3.0))
 
 
@@ -108,14 +93,10 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
     elevation step grows until no such gap is left, and the azimuth step shrinks to keep
     about the same rays per bin.
     """
-    square = auto_deg_per_px(points, scanner, points_per_px=points_per_px)
-    stride = max(1, len(points) // STEP_SAMPLE)
-    rel = points[::stride] - scanner
-    r = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-    ok = np.isfinite(r) & (r > 0)
-    if np.count_nonzero(ok) < 1000:
+    step_deg, el = _step_and_elevations(points, scanner)
+    square = _snapped(step_deg, points_per_px)
+    if len(el) < 1000:
         return square, square
-    el = np.degrees(np.arcsin(np.clip(rel[ok, 2] / r[ok], -1.0, 1.0)))
     step = square
     while step <= MAX_ROW_FACTOR * square:
         rows = np.bincount(np.floor((90.0 - el) / step).astype(np.int64))

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from glasscore import kernels
 from glasscore.geometry import weighted_median
 from glasscore.params import OpeningsParams
-from glasscore.projection import CHUNK, Projection
+from glasscore.projection import Projection
 
 log = logging.getLogger(__name__)
 
@@ -48,8 +48,9 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
                    proj: Projection, flat_pixels: NDArray[np.integer], /) -> NDArray[np.float32]:
     """Surface normals (K, 3) at the given pixels, from their four neighbours' centroids.
 
-    Only the pixels asked for and their neighbours are accumulated (one chunked pass of
-    ``np.bincount`` over compact pixel ids), so nothing image-sized is made. Zero where a
+    Only the pixels asked for and their neighbours are accumulated (one pass over the
+    points into compact pixel ids, :func:`glasscore.kernels.pixel_sums`), so nothing
+    image-sized is made but one lookup table. Zero where a
     neighbour is empty or lies across a depth jump (more than 10 % of the range): there
     the pixel is an edge, not a surface.
     """
@@ -65,46 +66,22 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     needed = np.flatnonzero(mark)  # sorted, as np.unique would give
     del mark
     lut[needed] = np.arange(len(needed))
-    acc = np.zeros((4, len(needed)))
-    for start in range(0, len(points), CHUNK):
-        ids = lut[proj.pixel[start:start + CHUNK]]
-        ok = ids >= 0
-        if not ok.any():
-            continue
-        block = points[start:start + CHUNK][ok]
-        ids = ids[ok]
-        acc[3] += np.bincount(ids, minlength=len(needed))
-        for k in range(3):
-            acc[k] += np.bincount(ids, weights=block[:, k] - scanner[k], minlength=len(needed))
-    cnt = acc[3]
-    cen = (acc[:3] / np.maximum(cnt, 1)).T
-    here, right, left, down, up = (cen[lut[p]] for p in ring)
-    good = (row > 0) & (row < h - 1)
-    for p in ring:
-        good &= cnt[lut[p]] > 0
-    rng_ = np.linalg.norm(here, axis=1)
-    for nb in (right, left, down, up):
-        good &= np.abs(np.linalg.norm(nb, axis=1) - rng_) < 0.1 * rng_
-    n = np.cross(right - left, down - up)
-    norm = np.linalg.norm(n, axis=1)
-    good &= norm > 0
-    out = np.zeros((len(row), 3), dtype=np.float32)
-    out[good] = (n[good] / norm[good, None]).astype(np.float32)
-    return out
+    acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed))
+    return kernels.ring_normals(acc, lut, np.asarray(flat_pixels, dtype=np.int64), h, w)
 
 
 def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
-                        area: NDArray[np.float64], normals2: NDArray[np.float64],
-                        cs: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
-    """Each hypothesis' support: the area of the points within ``tol`` of its line and
-    facing it (normals within acos 0.85), from :func:`glasscore.kernels.hypothesis_weights`.
+                        area: NDArray[np.float64], ev: NDArray[np.integer],
+                        normals2: NDArray[np.float64], cs: NDArray[np.float64],
+                        tol: float) -> NDArray[np.float64]:
+    """Each hypothesis' support: the area of the points ``ev`` within ``tol`` of its line
+    and facing it (normals within acos 0.85), from
+    :func:`glasscore.kernels.hypothesis_weights`.
 
     A point whose normal's horizontal part is 0.85 long or less faces no hypothesis
-    (``|n . n2| <= |n_xy|``, the lines' normals being unit vectors): it is left out first
+    (``|n . n2| <= |n_xy|``, the lines' normals being unit vectors): it is skipped first
     (15-65 % of a round's evaluation points on the office sample)."""
-    facing = np.hypot(nxy[:, 0], nxy[:, 1]) > 0.85
-    return kernels.hypothesis_weights(xy[facing], nxy[facing], area[facing], normals2, cs,
-                                      tol, 0.85)
+    return kernels.hypothesis_weights(xy, nxy, area, ev, normals2, cs, tol, 0.85)
 
 
 #: The search ends when the best hypothesis left holds less than this share of
@@ -179,8 +156,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     # The points that weigh the hypotheses: the first 60,000 alive ones in one fixed
     # random order (so a few points more or fewer change the choice by a few points).
     order = rng.permutation(len(pts))
-    by_normal = order[vertical_surface[order]
-                      & (np.linalg.norm(nrm[order, :2], axis=1) > 0.5)]
+    by_normal = order[(vertical_surface & (np.linalg.norm(nrm[:, :2], axis=1) > 0.5))[order]]
     walls: list[Wall] = []
     for _ in range(params.max_planes * 2):
         if len(walls) >= params.max_planes:
@@ -213,7 +189,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
             break
         normals2, cs = normals2[far], cs[far]
         ev = idx if len(idx) <= EVAL_POINTS else order[alive[order]][:EVAL_POINTS]
-        weight = _hypothesis_weights(pts[ev, :2], nrm[ev, :2], area_per[ev], normals2, cs,
+        weight = _hypothesis_weights(pts[:, :2], nrm[:, :2], area_per, ev, normals2, cs,
                                      params.plane_tol_m)
         best = int(np.argmax(weight))
         if weight[best] < HOPELESS_SHARE * params.min_wall_area_m2:

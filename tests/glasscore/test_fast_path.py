@@ -321,8 +321,9 @@ def test_chunked_write_matches_one_piece_laspy_write(tmp_path, room, monkeypatch
     # them per written chunk.)
 
 
-def _reference_hypothesis_weights(xy, nxy, area, normals2, cs, tol):
+def _reference_hypothesis_weights(xy, nxy, area, ev, normals2, cs, tol):
     """The weighing before points facing no hypothesis were left out first."""
+    xy, nxy, area = xy[ev], nxy[ev], area[ev]
     weight = np.zeros(len(cs))
     for start in range(0, len(xy), 4096):
         sl = slice(start, start + 4096)
@@ -345,8 +346,9 @@ def test_hypothesis_weights_match_reference_and_find_the_same_walls(office, monk
     ang = rng.uniform(0, np.pi, 300)
     normals2 = np.c_[np.cos(ang), np.sin(ang)]
     cs = rng.uniform(-5, 5, 300)
-    fast = walls_stage._hypothesis_weights(xy, nxy, area, normals2, cs, 0.05)
-    ref = _reference_hypothesis_weights(xy, nxy, area, normals2, cs, 0.05)
+    ev = rng.permutation(20_000)[:15_000]
+    fast = walls_stage._hypothesis_weights(xy, nxy, area, ev, normals2, cs, 0.05)
+    ref = _reference_hypothesis_weights(xy, nxy, area, ev, normals2, cs, 0.05)
     assert np.allclose(fast, ref, rtol=1e-12, atol=1e-15) and ref.max() > 0
 
     params = get_preset("physics")

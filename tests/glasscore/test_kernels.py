@@ -28,7 +28,10 @@ def _lines(rng, n_points, n_lines):
     normals2 = np.c_[np.cos(ang), np.sin(ang)]
     # lines through some of the points, so that many points lie on them
     cs = np.einsum("ij,ij->i", normals2, xy[rng.integers(0, n_points, n_lines)])
-    return xy, nxy, area, normals2, cs
+    nxy[::3] *= rng.uniform(0, 0.9, (len(nxy[::3]), 1))  # short or zero normals
+    nxy[::7] = 0.0
+    ev = rng.permutation(n_points)[: n_points * 3 // 4]
+    return xy, nxy, area, ev, normals2, cs
 
 
 @needs_numba
@@ -68,3 +71,53 @@ def test_detection_is_the_same_without_numba(office, monkeypatch):
     for a, b in zip(fast.windows, slow.windows, strict=True):
         assert np.allclose(a.center, b.center, atol=1e-9) and a.kind == b.kind
     assert np.array_equal(fast.window_id, slow.window_id)
+
+
+@needs_numba
+def test_pixel_sums_and_ring_normals_compiled_equal_numpy():
+    """On a simulated office room: the per-bin sums, and the normals made from them."""
+    from glasscore.evaluation.simulate import build_scene, simulate_scan
+    from glasscore.projection import project
+
+    scene = build_scene("office", seed=1)
+    pts = simulate_scan(scene, step_deg=0.4).points.copy()
+    s = np.asarray(scene.scanner_world, dtype=np.float64)
+    pts[::101] = np.nan  # rows without a bin
+    proj = project(pts, s, deg_per_px=0.8, two_pass=False)
+    h, w = proj.height, proj.width
+    rng = np.random.default_rng(0)
+    pixels = np.unique(proj.pixel[proj.pixel >= 0])
+    pixels = np.concatenate([pixels[rng.permutation(len(pixels))[:5000]],
+                             [0, w - 1, (h - 1) * w]])  # first and last rows, wrap
+    lut = np.full(h * w + 1, -1, dtype=np.int64)
+    lut[: h * w] = np.arange(h * w)
+    a = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, use_numba=True)
+    b = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, use_numba=False)
+    assert np.array_equal(a[3], b[3]) and a[3].sum() == np.count_nonzero(proj.pixel >= 0)
+    assert np.allclose(a, b, rtol=1e-12, atol=1e-9)
+    na = kernels.ring_normals(a, lut, pixels, h, w, use_numba=True)
+    nb = kernels.ring_normals(a, lut, pixels, h, w, use_numba=False)
+    has = np.any(nb != 0, axis=1)
+    assert 0.3 < has.mean() < 1.0  # surfaces and edges both occur
+    assert np.array_equal(np.any(na != 0, axis=1), has)
+    assert np.allclose(na, nb, atol=1e-6)
+    assert np.allclose(np.linalg.norm(na[has], axis=1), 1.0, atol=1e-6)
+
+
+@needs_numba
+def test_direction_pass_compiled_equal_numpy():
+    from glasscore.evaluation.simulate import build_scene, simulate_scan
+
+    scene = build_scene("office", seed=1)
+    pts = simulate_scan(scene, step_deg=0.4).points.copy()
+    s = np.asarray(scene.scanner_world, dtype=np.float64)
+    pts[::97] = np.nan
+    pts[5] = s  # range 0
+    for stride in (1, 3):
+        a = kernels.direction_pass(pts, s, stride, 0.02, use_numba=True)
+        b = kernels.direction_pass(pts, s, stride, 0.02, use_numba=False)
+        # The simulated grid puts points exactly on whole degrees, where the last bit of
+        # atan2 (numpy's SIMD version against libm's) picks the cell: a few cells differ.
+        assert a[0] == pytest.approx(b[0], rel=1e-3) and b[0] > 1000
+        assert np.count_nonzero(a[1] != b[1]) <= 0.005 * b[1].sum() and b[1].sum() > 100
+        assert a[2].shape == b[2].shape and np.allclose(a[2], b[2], atol=1e-9)
