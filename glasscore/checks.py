@@ -40,12 +40,16 @@ def as_position(value: Any, /, *, name: str = "scanner") -> NDArray[np.float64]:
     return arr
 
 
-def check_scanner_near(points: NDArray[np.float64], scanner: NDArray[np.float64], /) -> None:
+def check_scanner_near(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
+                       bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+                       ) -> None:
     """Refuse a reference position farther from the cloud's bounding box than its diagonal.
 
     Such a position is almost always a wrong frame (local vs national grid) or a typo.
+    ``bounds``: the cloud's :func:`finite_bounds` where the caller has them already.
     """
-    bounds = finite_bounds(points)
+    if bounds is None:
+        bounds = finite_bounds(points)
     if bounds is None:
         raise EmptyCloudError(
             f"points: all {points.shape[0]} points have NaN or infinite coordinates")

@@ -127,7 +127,7 @@ def detect(points: Any, /, *, scanner: Any, params: Params | None = None,
         For an empty or all-NaN cloud, or an implausible scanner position.
     """
     pts = as_points(points)
-    _check_extent(pts)
+    bounds = _check_extent(pts)
     p = params if params is not None else get_preset()
     if p.pipeline.method is Method.FACADE:
         return _detect_facade(pts, p, intensity, _Progress(progress))
@@ -136,7 +136,7 @@ def detect(points: Any, /, *, scanner: Any, params: Params | None = None,
             f"the {p.pipeline.method.value} method needs a scanner position; without one "
             "use the facade preset (preset 'facade')")
     s = as_position(scanner)
-    check_scanner_near(pts, s)
+    check_scanner_near(pts, s, bounds=bounds)
     for name, arr in (("intensity", intensity), ("return_number", return_number)):
         if arr is not None and np.asarray(arr).shape != (pts.shape[0],):
             raise ValueError(f"{name} must have shape ({pts.shape[0]},), "
@@ -206,8 +206,10 @@ def detect(points: Any, /, *, scanner: Any, params: Params | None = None,
 MIN_EXTENT_M = 0.01
 
 
-def _check_extent(pts: NDArray[np.float64]) -> None:
-    """Refuse a cloud whose finite points all lie at one spot (degenerate geometry).
+def _check_extent(pts: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Refuse a cloud whose finite points all lie at one spot (degenerate geometry);
+    return its finite bounds (min, max).
 
     From the blockwise bounds: a copy of the finite rows took 1 GB at 40 M points."""
     bounds = finite_bounds(pts)
@@ -217,6 +219,8 @@ def _check_extent(pts: NDArray[np.float64]) -> None:
         raise EmptyCloudError(
             f"all {n_fin} finite points lie within {extent * 1000:.1f} mm of each other: "
             "there is no geometry to find windows in (a wrong unit or a collapsed export?)")
+    assert bounds is not None  # an extent of 0 otherwise
+    return bounds
 
 
 def _detect_facade(pts: NDArray[np.float64], p: Params,

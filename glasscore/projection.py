@@ -29,6 +29,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 CHUNK = 4_000_000
+#: Points per block of the passes whose result does not depend on the block: counts,
+#: per-point classes, and sums scattered with ``np.add.at`` (which adds in point order
+#: whatever the blocks). A quarter of ``CHUNK``: each (K,) float64 temporary of a block
+#: takes 8 MB instead of 32 MB, and a pass makes five to ten of them.
+POINT_BLOCK = 1 << 20
 
 
 @dataclass
@@ -266,7 +271,8 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
 
     The sums are scattered in place (``np.add.at``) into image-sized accumulators that
     then become the results: a bincount per chunk and statistic would allocate, fill and
-    add an image-sized array each time, which costs more than the scatter itself.
+    add an image-sized array each time, which costs more than the scatter itself. The
+    scatter adds in point order, so blocks of ``POINT_BLOCK`` give the sums of one pass.
     """
     if deg_el is not None and deg_el == deg_per_px:
         deg_el = None
@@ -279,8 +285,8 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
     sum_r = np.zeros(npx, dtype=np.float64)
     sum_sq = np.zeros(npx, dtype=np.float64)
     sum_i = None if intensity is None else np.zeros(npx, dtype=np.float64)
-    for start in range(0, n, CHUNK):
-        stop = min(start + CHUNK, n)
+    for start in range(0, n, POINT_BLOCK):
+        stop = min(start + POINT_BLOCK, n)
         pix, r, ok = _bin_chunk(points[start:stop], scanner, deg_per_px, height, width,
                                 deg_el)
         pixel[start:stop] = pix

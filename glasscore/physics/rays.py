@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 
 from glasscore.params import OpeningsParams
 from glasscore.physics.walls import Wall
-from glasscore.projection import CHUNK, Projection
+from glasscore.projection import POINT_BLOCK as CHUNK
+from glasscore.projection import Projection
 
 ON, BEHIND, FRONT = 0, 1, 2
 PIXEL_CHUNK = 1_000_000

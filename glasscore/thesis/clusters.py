@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.cluster import DBSCAN
 
 from glasscore.params import DbscanParams, Params
 from glasscore.thesis.scoring import cluster_score, features_from_eigen, pca
@@ -24,6 +23,10 @@ def dbscan_labels(points: NDArray[np.floating], /, *, params: DbscanParams) -> N
     runs on the voxel centroids with their point counts as ``sample_weight`` (so
     ``min_samples`` still counts points) and every point takes its voxel's label.
     """
+    # scikit-learn on first use: importing it adds 64 MB of resident memory to every
+    # run, and only the thesis method clusters
+    from sklearn.cluster import DBSCAN
+
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) == 0:
         return np.zeros(0, dtype=np.int64)
