@@ -60,7 +60,7 @@ def _kernel(fn: Callable[..., Any], use_numba: bool | None, /) -> Callable[..., 
             raise RuntimeError("numba is not available")
         return None
     if fn.__name__ not in _compiled:
-        _compiled[fn.__name__] = numba.njit(cache=True, nogil=True)(fn)
+        _compiled[fn.__name__] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
     return _compiled[fn.__name__]
 
 
@@ -293,3 +293,104 @@ def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
     good &= norm > 0
     out[good] = (n[good] / norm[good, None]).astype(np.float32)
     return out
+
+
+def _scatter_stats_py(pix: Any, r: Any, inten: Any, count: Any, sum_r: Any, sum_sq: Any,
+                      sum_i: Any, with_i: bool) -> None:
+    for j in range(len(pix)):
+        p = pix[j]
+        if p < 0:
+            continue
+        rj = r[j]
+        count[p] += 1
+        sum_r[p] += rj
+        sum_sq[p] += rj * rj
+        if with_i:
+            sum_i[p] += np.float64(inten[j])
+
+
+def scatter_stats(pix: NDArray[np.int64], r: NDArray[np.float64],
+                  inten: NDArray[np.floating] | None, count: NDArray[np.int32],
+                  sum_r: NDArray[np.float64], sum_sq: NDArray[np.float64],
+                  sum_i: NDArray[np.float64] | None, /, *,
+                  use_numba: bool | None = None) -> None:
+    """Add each point's count, range, squared range and intensity (where given) to its
+    bin ``pix`` (skipped where -1), in point order, in place."""
+    kern = _kernel(_scatter_stats_py, use_numba)
+    with_i = inten is not None and sum_i is not None
+    if kern is not None:
+        dummy = np.zeros(1)
+        kern(pix, r, inten if with_i else dummy, count, sum_r, sum_sq,
+             sum_i if with_i else dummy, with_i)
+        return
+    ok = pix >= 0
+    if not ok.all():
+        pix, r = pix[ok], r[ok]
+        if with_i and inten is not None:
+            inten = inten[ok]
+    np.add.at(count, pix, np.int32(1))
+    np.add.at(sum_r, pix, r)
+    np.add.at(sum_sq, pix, r * r)
+    if with_i and inten is not None and sum_i is not None:
+        np.add.at(sum_i, pix, np.asarray(inten, dtype=np.float64))
+
+
+def _wall_classes_py(points: Any, pixel: Any, pix_wall: Any, redo: Any, use_redo: bool,
+                     nx: Any, ny: Any, cs: Any, sx: float, sy: float, sz: float,
+                     behind_m: float, front_m: float, inten: Any, dim_below: float,
+                     with_dim: bool, cls: Any, dim_on: Any) -> None:
+    for i in range(points.shape[0]):
+        p = pixel[i]
+        if use_redo:
+            if not redo[p if p >= 0 else len(redo) - 1]:
+                continue
+            cls[i] = -1
+            if with_dim:
+                dim_on[i] = False
+        if p < 0:
+            continue
+        k = pix_wall[p]
+        if k < 0:
+            continue
+        dx = points[i, 0] - sx
+        dy = points[i, 1] - sy
+        dz = points[i, 2] - sz
+        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+        dot = nx[k] * dx + ny[k] * dy
+        dr = r * (1.0 - cs[k] / dot)
+        c = 0  # ON
+        if dr > behind_m:
+            c = 1  # BEHIND
+        if dr < -front_m:
+            c = 2  # FRONT
+        cls[i] = c
+        if with_dim:
+            cos_inc = abs(dot) / r
+            dim_on[i] = c == 0 and np.float64(inten[i]) < dim_below * cos_inc
+
+
+def wall_classes(points: NDArray[np.float64], pixel: NDArray[np.integer],
+                 pix_wall: NDArray[np.integer], redo: NDArray[np.bool_] | None,
+                 normals: NDArray[np.float64], cs: NDArray[np.float64],
+                 scanner: NDArray[np.float64], behind_m: float, front_m: float,
+                 intensity: NDArray[np.floating] | None, dim_below: float | None,
+                 cls: NDArray[np.int8], dim_on: NDArray[np.bool_] | None, /) -> bool:
+    """The compiled per-point pass of :func:`glasscore.physics.rays.classify`, in place:
+    the class of each point against its pixel's wall (0 on, 1 behind, 2 in front; -1
+    without a wall), and whether an on-point is dim. With ``redo`` (H * W + 1, a last
+    False slot for pixel -1) only the points of pixels marked there are done again.
+    False (nothing done) where numba is not available: the caller runs its numpy code."""
+    kern = _kernel(_wall_classes_py, None)
+    if kern is None:
+        return False
+    s = np.asarray(scanner, dtype=np.float64)
+    with_dim = intensity is not None and dim_below is not None and dim_on is not None
+    dummy_b = np.zeros(1, dtype=np.bool_)
+    kern(points, pixel, pix_wall, redo if redo is not None else dummy_b, redo is not None,
+         np.ascontiguousarray(normals[:, 0]) if len(normals) else np.zeros(1),
+         np.ascontiguousarray(normals[:, 1]) if len(normals) else np.zeros(1),
+         cs if len(cs) else np.zeros(1), float(s[0]), float(s[1]), float(s[2]),
+         float(behind_m), float(front_m), intensity if with_dim else np.zeros(1, np.float32),
+         float(dim_below) if dim_below is not None else 0.0, with_dim, cls,
+         dim_on if with_dim and dim_on is not None else dummy_b)
+    return True

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore import kernels
+
 CHUNK = 4_000_000
 #: Points per block of the passes whose result does not depend on the block: counts,
 #: per-point classes, and sums scattered with ``np.add.at`` (which adds in point order
@@ -269,10 +271,11 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
                       deg_el: float | None = None) -> Projection:
     """:func:`project` with ``two_pass=False``.
 
-    The sums are scattered in place (``np.add.at``) into image-sized accumulators that
-    then become the results: a bincount per chunk and statistic would allocate, fill and
-    add an image-sized array each time, which costs more than the scatter itself. The
-    scatter adds in point order, so blocks of ``POINT_BLOCK`` give the sums of one pass.
+    The sums are scattered in place (:func:`glasscore.kernels.scatter_stats`, compiled,
+    or ``np.add.at``) into image-sized accumulators that then become the results: a
+    bincount per chunk and statistic would allocate, fill and add an image-sized array
+    each time, which costs more than the scatter itself. The scatter adds in point
+    order, so blocks of ``POINT_BLOCK`` give the sums of one pass.
     """
     if deg_el is not None and deg_el == deg_per_px:
         deg_el = None
@@ -281,24 +284,17 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
     npx = height * width
     pixel = np.empty(n, dtype=np.int32)
     count = np.zeros(npx, dtype=np.int32)
-    one = np.int32(1)  # an int32 operand keeps add.at on its fast path
+    one = np.int32(1)
     sum_r = np.zeros(npx, dtype=np.float64)
     sum_sq = np.zeros(npx, dtype=np.float64)
     sum_i = None if intensity is None else np.zeros(npx, dtype=np.float64)
     for start in range(0, n, POINT_BLOCK):
         stop = min(start + POINT_BLOCK, n)
-        pix, r, ok = _bin_chunk(points[start:stop], scanner, deg_per_px, height, width,
-                                deg_el)
+        pix, r, _ = _bin_chunk(points[start:stop], scanner, deg_per_px, height, width,
+                               deg_el)
         pixel[start:stop] = pix
-        if ok is not None:
-            pix, r = pix[ok], r[ok]
-        np.add.at(count, pix, one)
-        np.add.at(sum_r, pix, r)
-        r *= r
-        np.add.at(sum_sq, pix, r)
-        if sum_i is not None and intensity is not None:
-            block_i = np.asarray(intensity[start:stop], dtype=np.float64)
-            np.add.at(sum_i, pix, block_i if ok is None else block_i[ok])
+        kernels.scatter_stats(pix, r, None if intensity is None else intensity[start:stop],
+                              count, sum_r, sum_sq, sum_i)
         del pix, r
         if progress is not None:
             progress(stop / max(n, 1))

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore import kernels
 from glasscore.params import OpeningsParams
 from glasscore.physics.walls import Wall
 from glasscore.projection import POINT_BLOCK as CHUNK
@@ -141,10 +142,14 @@ def _cos_incidence(proj: Projection, walls: list[Wall], pix_wall: NDArray[np.int
     if len(flat) == 0:
         return np.zeros(0)
     rows, cols = np.divmod(flat, proj.width)
-    el = np.radians(90.0 - (rows + 0.5) * proj.deg_per_row)
-    az = np.radians(-180.0 + (cols + 0.5) * proj.deg_per_px)
-    normals = np.array([wl.normal for wl in walls])[pix_wall[flat].astype(np.int64)]
-    return np.abs(normals[:, 0] * np.cos(az) + normals[:, 1] * np.sin(az)) * np.cos(el)
+    # The angles' cosines and sines per row and per column, gathered: the same values as
+    # computed per pixel, without a cosine and a sine for each of millions of pixels.
+    el = np.radians(90.0 - (np.arange(proj.height) + 0.5) * proj.deg_per_row)
+    az = np.radians(-180.0 + (np.arange(proj.width) + 0.5) * proj.deg_per_px)
+    k = pix_wall[flat]
+    nx = np.array([wl.normal[0] for wl in walls])[k]
+    ny = np.array([wl.normal[1] for wl in walls])[k]
+    return np.abs(nx * np.cos(az)[cols] + ny * np.sin(az)[cols]) * np.cos(el)[rows]
 
 
 def pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
@@ -244,7 +249,10 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
     # Per point: class relative to its pixel's first wall, from its own ray.
     normals = np.array([wl.normal for wl in walls]) if walls else np.zeros((0, 3))
     cs = np.array([wl.c for wl in walls]) if walls else np.zeros(0)
-    for start in range(0, n, CHUNK):
+    done = kernels.wall_classes(points, proj.pixel, pix_wall, changed, normals, cs, scanner,
+                                params.behind_m, params.front_m, intensity, dim_below, cls,
+                                dim_on)
+    for start in range(0, 0 if done else n, CHUNK):
         stop = min(start + CHUNK, n)
         pix = proj.pixel[start:stop].astype(np.int64)
         if changed is not None:

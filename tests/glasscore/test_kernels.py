@@ -121,3 +121,62 @@ def test_direction_pass_compiled_equal_numpy():
         assert a[0] == pytest.approx(b[0], rel=1e-3) and b[0] > 1000
         assert np.count_nonzero(a[1] != b[1]) <= 0.005 * b[1].sum() and b[1].sum() > 100
         assert a[2].shape == b[2].shape and np.allclose(a[2], b[2], atol=1e-9)
+
+
+@needs_numba
+def test_one_pass_projection_compiled_equal_numpy(monkeypatch):
+    """The scattered sums add in point order either way: the same bits."""
+    from glasscore.evaluation.simulate import build_scene, simulate_scan
+    from glasscore.projection import project
+
+    scene = build_scene("office", seed=1)
+    scan = simulate_scan(scene, step_deg=0.4)
+    pts = scan.points.copy()
+    pts[::89] = np.nan
+    s = np.asarray(scene.scanner_world, dtype=np.float64)
+    a = project(pts, s, deg_per_px=0.8, two_pass=False, intensity=scan.intensity)
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    b = project(pts, s, deg_per_px=0.8, two_pass=False, intensity=scan.intensity)
+    assert a.count.sum() == np.count_nonzero(np.isfinite(pts).all(axis=1))
+    for name in ("pixel", "count", "mean", "variance", "intensity_mean"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+@needs_numba
+def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
+    """The ray classes of the office sample, first for every wall and then redone for
+    the survivors of a dropped one, compiled and in numpy."""
+    from glasscore.physics import rays
+    from glasscore.physics.method import covered_pixels
+    from glasscore.physics.walls import find_walls, sample_normals
+    from glasscore.pipeline import project_for
+
+    scan, s = office
+    params = glasscore.get_preset("physics")
+    proj = project_for(scan.points, s, params, intensity=scan.intensity)
+    rows = np.flatnonzero(proj.pixel >= 0)[::3]
+    walls = find_walls(scan.points[rows] - s,
+                       sample_normals(scan.points, s, proj, proj.pixel[rows]),
+                       params=params.openings, step_deg=proj.deg_per_px / 2,
+                       n_total=int(proj.count.sum()))
+    assert len(walls) >= 3
+    covered = covered_pixels(proj)
+    typical = rays.typical_intensity(scan.intensity)
+
+    def run():
+        first = rays.classify(scan.points, s, proj, walls, covered, params=params.openings,
+                              intensity=scan.intensity, dim_below=0.45 * typical)
+        kept = list(range(1, len(walls)))
+        again = rays.classify(scan.points, s, proj, walls[1:], covered,
+                              params=params.openings, previous=first, kept=kept,
+                              intensity=scan.intensity, dim_below=0.45 * typical)
+        return first, again
+
+    fast = run()
+    monkeypatch.setenv(kernels.ENV_SWITCH, "0")
+    slow = run()
+    for a, b in zip(fast, slow, strict=True):
+        assert np.array_equal(a.point_cls, b.point_cls)
+        assert np.array_equal(a.dim_on, b.dim_on) and a.dim_on.any()
+        assert np.array_equal(a.through, b.through) and a.through.any()
+        assert {0, 1, 2} <= set(np.unique(a.point_cls).tolist())
