@@ -25,7 +25,7 @@ T = TypeVar("T")
 PRESETS = ("thesis", "physics")
 #: Timed rounds per size; the table reports the fastest round (the least disturbed one
 #: on a shared machine).
-ROUNDS = {"1m": 3, "10m": 2, "40m": 2}
+ROUNDS = {"1m": 3, "10m": 2, "40m": 2, "200m": 1}
 RESULTS = pytest.StashKey[dict[tuple[str, str], dict[str, Any]]]()
 #: Rows of the project table (benchmarks/test_project.py): one dict per run.
 PROJECTS = pytest.StashKey[list[dict[str, Any]]]()

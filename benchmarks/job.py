@@ -37,7 +37,7 @@ def run_detect(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
     scan = read_scan(scan_path)
     t1 = time.perf_counter()
     res = detect(scan.points, scanner=resolve_scanner(scan), params=get_preset(preset),
-                 intensity=scan.intensity)
+                 intensity=scan.intensity, return_number=scan.return_number)
     t2 = time.perf_counter()
     write_labelled_las(out, scan, {"glass_window_id": res.window_id, "glass_score": res.score,
                                    "glass_candidate_id": res.candidate_id})

@@ -22,9 +22,9 @@ from glasscore.frustum import grow_box, region_indices
 from glasscore.io import read_scan, write_labelled_las
 from glasscore.params import Params, get_preset
 from glasscore.physics import detect_openings
-from glasscore.pipeline import _best_cluster, project_for
+from glasscore.pipeline import project_for
 from glasscore.projection import Projection
-from glasscore.thesis import find_candidates
+from glasscore.thesis import best_cluster, find_candidates
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -139,7 +139,7 @@ def test_stage_clusters(state: SizeState, timed: Any) -> None:
         boxes = [grow_box(c.bbox_px, p.region.margin_px, proj.height, proj.width)
                  for c in accepted]
         regions = region_indices(proj.pixel, boxes, height=proj.height, width=proj.width)
-    found = timed("clusters", lambda: [_best_cluster(pts, s, idx, p) for idx in regions],
+    found = timed("clusters", lambda: [best_cluster(pts, s, idx, params=p) for idx in regions],
                   row="thesis")
     record_sizes = [len(idx) for idx in regions]
     for f, n in zip(found, record_sizes, strict=True):
@@ -152,7 +152,8 @@ def test_stage_openings(state: SizeState, timed: Any) -> None:
     pts, s, p = scan.points, state.scan.scanner, get_preset("physics")
     proj = state.cache.get("proj-physics") or project_for(pts, s, p)
     openings, walls, _, _ = timed("openings", lambda: detect_openings(
-        pts, s, proj, params=p.openings, intensity=scan.intensity), row="physics")
+        pts, s, proj, params=p.openings, intensity=scan.intensity,
+        return_number=scan.return_number), row="physics")
     assert len(walls) >= 1
     assert len(openings) >= 1
 
@@ -166,7 +167,8 @@ def test_detect(state: SizeState, preset: str, timed: Any, request: pytest.Fixtu
     state.cache.pop(f"proj-{preset}", None)  # free the stage outputs first
     res = timed("detect", lambda: detect(scan.points, scanner=state.scan.scanner,
                                          params=get_preset(preset),
-                                         intensity=scan.intensity), row=preset)
+                                         intensity=scan.intensity,
+                                         return_number=scan.return_number), row=preset)
     assert res.n_points == n
     for arr, dt in ((res.window_id, np.int32), (res.candidate_id, np.int32),
                     (res.score, np.float32)):

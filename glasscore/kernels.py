@@ -394,3 +394,34 @@ def wall_classes(points: NDArray[np.float64], pixel: NDArray[np.integer],
          float(dim_below) if dim_below is not None else 0.0, with_dim, cls,
          dim_on if with_dim and dim_on is not None else dummy_b)
     return True
+
+
+def _class_counts_py(pixel: Any, cls: Any, dim_on: Any, with_dim: bool, n_behind: Any,
+                     n_front: Any, n_dim: Any) -> None:
+    for i in range(len(pixel)):
+        p = pixel[i]
+        if p < 0:
+            continue
+        c = cls[i]
+        if c == 1:
+            n_behind[p] += 1
+        elif c == 2:
+            n_front[p] += 1
+        if with_dim and dim_on[i]:
+            n_dim[p] += 1
+
+
+def class_counts(pixel: NDArray[np.int32], cls: NDArray[np.int8],
+                 dim_on: NDArray[np.bool_] | None, npx: int, /,
+                 ) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None:
+    """Per pixel, in one pass: the points of class 1 (behind), of class 2 (in front), and
+    those marked in ``dim_on`` (zeros without it); int32. None where numba is not
+    available: the caller counts with numpy."""
+    kern = _kernel(_class_counts_py, None)
+    if kern is None:
+        return None
+    out = (np.zeros(npx, dtype=np.int32), np.zeros(npx, dtype=np.int32),
+           np.zeros(npx if dim_on is not None else 1, dtype=np.int32))
+    kern(pixel, cls, dim_on if dim_on is not None else np.zeros(1, dtype=np.bool_),
+         dim_on is not None, *out)
+    return out

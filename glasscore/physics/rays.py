@@ -289,13 +289,18 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
                 cos_inc = np.abs(dot) / r
             inten = np.asarray(intensity[start:stop])[sel]
             dim_on[start + sel] = (c == ON) & (inten < dim_below * cos_inc)
-    n_behind = _class_count(proj.pixel, cls, BEHIND, npx)
-    n_front = _class_count(proj.pixel, cls, FRONT, npx)
+    counted = kernels.class_counts(proj.pixel, cls, dim_on, npx)
+    if counted is not None:
+        n_behind, n_front, n_dim_on = counted
+    else:
+        n_behind = _class_count(proj.pixel, cls, BEHIND, npx)
+        n_front = _class_count(proj.pixel, cls, FRONT, npx)
+        if dim_on is not None:
+            n_dim_on = _mask_count(proj.pixel, dim_on, npx)
     n_all = proj.count.reshape(-1)
     on_wall = pix_wall >= 0
     passed = n_behind.astype(np.int64)
     if dim_on is not None:
-        n_dim_on = _mask_count(proj.pixel, dim_on, npx)
         passed += np.where(n_behind > 0, n_dim_on, 0)
     empty = on_wall & (n_all == 0) & covered
     empty[empty] = _cos_incidence(proj, walls, pix_wall, np.flatnonzero(empty)) >= GRAZING_COS

@@ -179,4 +179,6 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
         assert np.array_equal(a.point_cls, b.point_cls)
         assert np.array_equal(a.dim_on, b.dim_on) and a.dim_on.any()
         assert np.array_equal(a.through, b.through) and a.through.any()
+        assert np.array_equal(a.n_behind, b.n_behind) and a.n_behind.dtype == b.n_behind.dtype
+        assert np.array_equal(a.front, b.front)
         assert {0, 1, 2} <= set(np.unique(a.point_cls).tolist())
