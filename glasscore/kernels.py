@@ -425,3 +425,25 @@ def class_counts(pixel: NDArray[np.int32], cls: NDArray[np.int8],
     kern(pixel, cls, dim_on if dim_on is not None else np.zeros(1, dtype=np.bool_),
          dim_on is not None, *out)
     return out
+
+
+def _scale_into_py(xr: Any, yr: Any, zr: Any, sx: float, sy: float, sz: float, ox: float,
+                   oy: float, oz: float, out: Any) -> None:
+    for i in range(len(xr)):
+        out[i, 0] = xr[i] * sx + ox
+        out[i, 1] = yr[i] * sy + oy
+        out[i, 2] = zr[i] * sz + oz
+
+
+def scale_into(raw: tuple[NDArray[np.integer], NDArray[np.integer], NDArray[np.integer]],
+               scales: NDArray[np.float64], offsets: NDArray[np.float64],
+               out: NDArray[np.float64], /) -> None:
+    """``out[:, k] = raw[k] * scales[k] + offsets[k]``: LAS integer coordinates to metres,
+    the arithmetic of laspy's scaled views, written row by row into ``out`` (K, 3)."""
+    kern = _kernel(_scale_into_py, None)
+    if kern is not None:
+        kern(raw[0], raw[1], raw[2], float(scales[0]), float(scales[1]), float(scales[2]),
+             float(offsets[0]), float(offsets[1]), float(offsets[2]), out)
+        return
+    for k in range(3):
+        out[:, k] = raw[k] * scales[k] + offsets[k]

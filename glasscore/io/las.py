@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore import kernels
 from glasscore.checks import finite_bounds
 from glasscore.errors import InputFileError, OutputError
 from glasscore.io.atomic import atomic_path
@@ -64,15 +65,16 @@ def read_las(p: Path) -> Scan:
             gps = np.empty(n if "gps_time" in names else 0, dtype=np.float32)
             t0: float | None = None
             start = 0
+            scales = np.asarray(reader.header.scales, dtype=np.float64)
+            offsets = np.asarray(reader.header.offsets, dtype=np.float64)
             for chunk in reader.chunk_iterator(LAS_CHUNK):
                 stop = start + len(chunk)
                 if stop > n:
                     raise InputFileError(
                         f"cannot read {p.name!r} as LAS/LAZ: more points than the "
                         f"{n} its header declares")
-                pts[start:stop, 0] = chunk.x
-                pts[start:stop, 1] = chunk.y
-                pts[start:stop, 2] = chunk.z
+                kernels.scale_into((chunk.array["X"], chunk.array["Y"], chunk.array["Z"]),
+                                   scales, offsets, pts[start:stop])
                 if has_intensity:
                     raw[start:stop] = chunk.intensity
                 if echo.size:
@@ -223,7 +225,7 @@ def stations_of(psid: NDArray[np.uint16], gps: NDArray[np.float32] | None, /, *,
     """Which station each point came from: its ``point_source_id`` where the file holds
     more than one value, else runs of GPS time (``gps``: seconds since the file's first
     point) apart by more than ``gap_s`` (:data:`GPS_GAP_S`), else one station."""
-    values = np.unique(psid)
+    values = np.flatnonzero(np.bincount(psid, minlength=1))  # np.unique, for uint16: O(N)
     n = psid.shape[0]
     if values.size > 1:
         return LasStations("point_source_id", tuple(int(v) for v in values),

@@ -182,3 +182,29 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
         assert np.array_equal(a.n_behind, b.n_behind) and a.n_behind.dtype == b.n_behind.dtype
         assert np.array_equal(a.front, b.front)
         assert {0, 1, 2} <= set(np.unique(a.point_cls).tolist())
+
+
+@pytest.mark.parametrize("use_numba", ["1", "0"])
+def test_las_read_gives_laspy_coordinates_bit_for_bit(tmp_path, monkeypatch, use_numba):
+    """The compiled scaling (and its numpy fallback) of the LAS reader against laspy's
+    own scaled x, y, z, on a file with national-grid offsets."""
+    import laspy
+
+    from glasscore.io import read_scan
+
+    monkeypatch.setenv(kernels.ENV_SWITCH, use_numba)
+    rng = np.random.default_rng(3)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = np.array([0.001, 0.00025, 0.01])
+    header.offsets = np.array([85000.0, 445000.0, -3.0])
+    las = laspy.LasData(header)
+    n = 50_000
+    las.x = 85000.0 + rng.uniform(-50, 50, n)
+    las.y = 445000.0 + rng.uniform(-50, 50, n)
+    las.z = rng.uniform(-5, 20, n)
+    las.intensity = rng.integers(1, 60000, n).astype(np.uint16)
+    path = tmp_path / "grid.las"
+    las.write(path)
+    ref = laspy.read(path)
+    got = read_scan(path).points
+    assert np.array_equal(got, np.column_stack([ref.x, ref.y, ref.z]))
