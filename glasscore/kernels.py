@@ -228,14 +228,15 @@ def pixel_sums(points: NDArray[np.float64], pixel: NDArray[np.integer],
     return acc
 
 
-def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, out: Any) -> None:
+def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, kr: int, kc: int,
+                     out: Any) -> None:
     cen = np.empty((5, 3))
     for k in range(len(pixels)):
         row, col = pixels[k] // w, pixels[k] % w
-        if row <= 0 or row >= h - 1:
+        if row < kr or row >= h - kr:
             continue
-        ring = (row * w + col, row * w + (col + 1) % w, row * w + (col - 1) % w,
-                (row + 1) * w + col, (row - 1) * w + col)
+        ring = (row * w + col, row * w + (col + kc) % w, row * w + (col - kc) % w,
+                (row + kr) * w + col, (row - kr) * w + col)
         ok = True
         for j in range(5):
             s = lut[ring[j]]
@@ -262,27 +263,37 @@ def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, out: Any) 
             out[k, 0], out[k, 1], out[k, 2] = nx / norm, ny / norm, nz / norm
 
 
+def ring_rings(pixels: NDArray[np.int64], h: int, w: int, kr: int = 1, kc: int = 1, /,
+               ) -> list[NDArray[np.int64]]:
+    """The flat pixels (here, right, left, down, up) ``kc`` columns and ``kr`` rows away
+    from each of ``pixels``, azimuth wrapping around, rows clipped to the grid."""
+    row, col = np.divmod(np.asarray(pixels, dtype=np.int64), w)
+    r_up, r_dn = np.clip(row - kr, 0, h - 1), np.clip(row + kr, 0, h - 1)
+    c_l, c_r = np.mod(col - kc, w), np.mod(col + kc, w)
+    return [row * w + col, row * w + c_r, row * w + c_l, r_dn * w + col, r_up * w + col]
+
+
 def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
-                 pixels: NDArray[np.int64], h: int, w: int, /, *,
+                 pixels: NDArray[np.int64], h: int, w: int, kr: int = 1, kc: int = 1, /, *,
                  use_numba: bool | None = None) -> NDArray[np.float32]:
     """Unit normals (K, 3), float32, at the flat ``pixels`` of an ``h`` x ``w`` grid, from
-    the centroids (``acc``, :func:`pixel_sums`, slots by ``lut``) of the four neighbours:
-    ``(right - left) x (down - up)``, azimuth wrapping around. Zero in the first and last
-    row, where a neighbour is empty, or where a neighbour's range differs from the
-    pixel's by 10 % or more (a depth jump: an edge, not a surface)."""
+    the centroids (``acc``, :func:`pixel_sums`, slots by ``lut``) of the neighbours
+    ``kc`` columns and ``kr`` rows away: ``(right - left) x (down - up)``, azimuth
+    wrapping around. Zero within ``kr`` rows of the grid's top and bottom, where a
+    neighbour is empty, or where a neighbour's range differs from the pixel's by 10 %
+    or more (a depth jump: an edge, not a surface)."""
     out = np.zeros((len(pixels), 3), dtype=np.float32)
     kern = _kernel(_ring_normals_py, use_numba)
     if kern is not None:
-        kern(acc, lut, np.ascontiguousarray(pixels, dtype=np.int64), int(h), int(w), out)
+        kern(acc, lut, np.ascontiguousarray(pixels, dtype=np.int64), int(h), int(w), int(kr),
+             int(kc), out)
         return out
-    row, col = np.divmod(np.asarray(pixels, dtype=np.int64), w)
-    r_up, r_dn = np.clip(row - 1, 0, h - 1), np.clip(row + 1, 0, h - 1)
-    c_l, c_r = np.mod(col - 1, w), np.mod(col + 1, w)
-    ring = [row * w + col, row * w + c_r, row * w + c_l, r_dn * w + col, r_up * w + col]
+    row = np.asarray(pixels, dtype=np.int64) // w
+    ring = ring_rings(pixels, h, w, kr, kc)
     cnt = acc[3]
     cen = (acc[:3] / np.maximum(cnt, 1)).T
     here, right, left, down, up = (cen[lut[p]] for p in ring)
-    good = (row > 0) & (row < h - 1)
+    good = (row >= kr) & (row < h - kr)
     for p in ring:
         good &= cnt[lut[p]] > 0
     rng_ = np.linalg.norm(here, axis=1)

@@ -46,7 +46,8 @@ class Wall:
 
 def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
                    proj: Projection, flat_pixels: NDArray[np.integer], /) -> NDArray[np.float32]:
-    """Surface normals (K, 3) at the given pixels, from their four neighbours' centroids.
+    """Surface normals (K, 3) at the given pixels, from the centroids of four neighbours
+    (:func:`normal_spacing` pixels away: the next ones, on all but very fine grids).
 
     Only the pixels asked for and their neighbours are accumulated (one pass over the
     points into compact pixel ids, :func:`glasscore.kernels.pixel_sums`), so nothing
@@ -55,10 +56,8 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     the pixel is an edge, not a surface.
     """
     h, w = proj.height, proj.width
-    row, col = np.divmod(np.asarray(flat_pixels, dtype=np.int64), w)
-    r_up, r_dn = np.clip(row - 1, 0, h - 1), np.clip(row + 1, 0, h - 1)
-    c_l, c_r = np.mod(col - 1, w), np.mod(col + 1, w)
-    ring = [row * w + col, row * w + c_r, row * w + c_l, r_dn * w + col, r_up * w + col]
+    kr, kc = normal_spacing(proj)
+    ring = kernels.ring_rings(np.asarray(flat_pixels, dtype=np.int64), h, w, kr, kc)
     lut = np.full(h * w + 1, -1, dtype=np.int64)  # spare last slot for pixel -1
     mark = np.zeros(h * w, dtype=bool)
     for p in ring:
@@ -67,7 +66,27 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     del mark
     lut[needed] = np.arange(len(needed))
     acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed))
-    return kernels.ring_normals(acc, lut, np.asarray(flat_pixels, dtype=np.int64), h, w)
+    return kernels.ring_normals(acc, lut, np.asarray(flat_pixels, dtype=np.int64), h, w,
+                                kr, kc)
+
+
+#: The angle (degrees) across which a surface normal is taken, at the least: the
+#: neighbours' centroids lie ``NORMAL_SPAN_DEG / 2`` either side of the pixel, however
+#: fine the grid. Range noise sets it: a TLS's 2 mm (1-3 mm in the data sheets; the
+#: simulator's 2 mm + 0.1 mm/m) over a baseline of ``r * span`` tilts a normal by about
+#: ``atan(sqrt(2) * sigma / (r * span))``; at 0.5 degrees and 3 m, 6 degrees from one
+#: return per bin, less from the usual two to four. Neighbouring bins of a 0.027 degree
+#: grid (a 200 M-point scan) lie 1.4 mm apart at 3 m, and their normals were noise: the
+#: office's walls went unfound.
+NORMAL_SPAN_DEG = 0.5
+
+
+def normal_spacing(proj: Projection, /) -> tuple[int, int]:
+    """(rows, columns) between a pixel and the neighbours its normal is taken from: 1 on
+    grids of 0.25 degrees or coarser, more on finer ones (:data:`NORMAL_SPAN_DEG`)."""
+    half = NORMAL_SPAN_DEG / 2
+    return (max(1, int(np.ceil(half / proj.deg_per_row - 1e-9))),
+            max(1, int(np.ceil(half / proj.deg_per_px - 1e-9))))
 
 
 def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],

@@ -208,3 +208,27 @@ def test_las_read_gives_laspy_coordinates_bit_for_bit(tmp_path, monkeypatch, use
     ref = laspy.read(path)
     got = read_scan(path).points
     assert np.array_equal(got, np.column_stack([ref.x, ref.y, ref.z]))
+
+
+def test_normals_on_a_fine_grid_are_taken_across_half_a_degree():
+    """A wall 3 m away scanned at 0.02 degrees with 2 mm range noise, binned at 0.027
+    degrees (a 200 M-point scan's grid): from the next bins, 1.4 mm apart, the normals
+    are noise; from neighbours half a degree apart they are the wall's."""
+    from glasscore.physics.walls import normal_spacing, sample_normals
+    from glasscore.projection import project
+
+    rng = np.random.default_rng(5)
+    az, el = np.meshgrid(np.radians(np.arange(-8, 8, 0.02)), np.radians(np.arange(-8, 8, 0.02)))
+    d = np.column_stack([np.cos(el.ravel()) * np.cos(az.ravel()),
+                         np.cos(el.ravel()) * np.sin(az.ravel()), np.sin(el.ravel())])
+    r = 3.0 / d[:, 0] + rng.normal(0.0, 0.002, len(d))
+    pts = d * r[:, None]
+    s = np.zeros(3)
+    proj = project(pts, s, deg_per_px=0.027, two_pass=False)
+    assert normal_spacing(proj) == (10, 10)
+    centre = np.flatnonzero(np.abs(np.degrees(az.ravel())) < 5)[::50]
+    normals = sample_normals(pts, s, proj, proj.pixel[centre])
+    ok = np.any(normals != 0, axis=1)
+    assert ok.mean() > 0.9
+    # (from the next bins: a median tilt of 43 degrees; from half a degree: 5)
+    assert np.median(np.abs(normals[ok, 0])) > np.cos(np.radians(10))
