@@ -73,9 +73,16 @@ def finite_bounds(points: NDArray[np.float64], /) -> tuple[NDArray[np.float64],
                                                           NDArray[np.float64]] | None:
     """(min, max) of shape (3,) over the rows whose three coordinates are finite.
 
-    Computed block by block, so no copy of the whole cloud is made (the values are those
-    of ``points[finite].min(axis=0)`` / ``.max(axis=0)``). None if no row is finite.
+    Computed in one compiled pass (:func:`glasscore.kernels.finite_bounds`), or block
+    by block in numpy, so no copy of the whole cloud is made (the values are those of
+    ``points[finite].min(axis=0)`` / ``.max(axis=0)``). None if no row is finite.
     """
+    from glasscore import kernels
+
+    if points.dtype == np.float64:
+        found = kernels.finite_bounds(points)
+        if found is not False:
+            return found if isinstance(found, tuple) else None
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for start in range(0, points.shape[0], BOUNDS_CHUNK):

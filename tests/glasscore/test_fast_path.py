@@ -228,13 +228,19 @@ def test_regions_match_masks(room):
         assert np.array_equal(f, r)
 
 
-def test_finite_bounds_match_masked_min_max(room):
+@pytest.mark.parametrize("use_numba", ["1", "0"], ids=["compiled", "numpy"])
+def test_finite_bounds_match_masked_min_max(room, monkeypatch, use_numba):
+    monkeypatch.setenv("GLASSCORE_NUMBA", use_numba)
     pts, _ = room
     lo, hi = finite_bounds(pts)
     finite = np.isfinite(pts).all(axis=1)
     assert np.array_equal(lo, pts[finite].min(axis=0))
     assert np.array_equal(hi, pts[finite].max(axis=0))
     assert finite_bounds(np.full((4, 3), np.nan)) is None
+    one = np.full((5, 3), np.inf)
+    one[3] = (1.0, -2.0, 3.0)
+    lo, hi = finite_bounds(one)
+    assert lo.tolist() == hi.tolist() == [1.0, -2.0, 3.0]
 
 
 def _windows_equal(a: Any, b: Any) -> None:
