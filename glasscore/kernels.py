@@ -488,3 +488,58 @@ def finite_bounds(points: NDArray[np.float64], /,
     if kern(points, lo, hi) == 0:
         return None
     return lo, hi
+
+
+def _pixel_classes_py(pix_wall: Any, n_all: Any, n_behind: Any, n_front: Any, n_dim: Any,
+                      with_dim: bool, first: Any, with_first: bool, covered: Any, w: int,
+                      nx: Any, ny: Any, cos_az: Any, sin_az: Any, cos_el: Any,
+                      grazing_cos: float, near_cos: float, through_fraction: float,
+                      through: Any, front: Any, on_px: Any, near: Any) -> None:
+    for p in range(len(pix_wall)):
+        k = pix_wall[p]
+        if k < 0:
+            continue
+        row, col = p // w, p % w
+        cos_inc = abs(nx[k] * cos_az[col] + ny[k] * sin_az[col]) * cos_el[row]
+        nn = cos_inc >= near_cos
+        near[p] = nn
+        na = n_all[p]
+        passed = n_behind[p]
+        if with_dim and n_behind[p] > 0:
+            passed += n_dim[p]
+        rays = na
+        if with_first and nn and first[p] > 0:
+            rays = first[p]
+            passed = min(passed, rays)
+        empty = na == 0 and covered[p] and cos_inc >= grazing_cos
+        thr = (na > 0 and passed > through_fraction * rays) or empty
+        through[p] = thr
+        fr = na > 0 and n_front[p] > 0.5 * na and not thr
+        front[p] = fr
+        on_px[p] = na > 0 and not thr and not fr
+
+
+def pixel_classes(pix_wall: NDArray[np.integer], n_all: NDArray[np.int32],
+                  n_behind: NDArray[np.int32], n_front: NDArray[np.int32],
+                  n_dim: NDArray[np.int32] | None, first_returns: NDArray[np.int32] | None,
+                  covered: NDArray[np.bool_], width: int, normals: NDArray[np.float64],
+                  angles: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+                  grazing_cos: float, near_cos: float, through_fraction: float, /,
+                  ) -> tuple[NDArray[np.bool_], ...] | None:
+    """The compiled per-pixel end of :func:`glasscore.physics.rays.classify`: (through,
+    front, on, near normal) for every pixel, from its wall, its counts and its centre
+    ray's cosine of incidence (``angles``: cos azimuth per column, sin azimuth per
+    column, cos elevation per row). None where numba is not available."""
+    kern = _kernel(_pixel_classes_py, None)
+    if kern is None:
+        return None
+    npx = len(pix_wall)
+    out = tuple(np.zeros(npx, dtype=bool) for _ in range(4))
+    zero = np.zeros(1, dtype=np.int32)
+    kern(pix_wall, n_all, n_behind, n_front, n_dim if n_dim is not None else zero,
+         n_dim is not None, first_returns if first_returns is not None else zero,
+         first_returns is not None, covered, int(width),
+         np.ascontiguousarray(normals[:, 0]) if len(normals) else np.zeros(1),
+         np.ascontiguousarray(normals[:, 1]) if len(normals) else np.zeros(1),
+         *angles, float(grazing_cos), float(near_cos), float(through_fraction), *out)
+    return out

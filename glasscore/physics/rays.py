@@ -144,12 +144,19 @@ def _cos_incidence(proj: Projection, walls: list[Wall], pix_wall: NDArray[np.int
     rows, cols = np.divmod(flat, proj.width)
     # The angles' cosines and sines per row and per column, gathered: the same values as
     # computed per pixel, without a cosine and a sine for each of millions of pixels.
-    el = np.radians(90.0 - (np.arange(proj.height) + 0.5) * proj.deg_per_row)
-    az = np.radians(-180.0 + (np.arange(proj.width) + 0.5) * proj.deg_per_px)
+    cos_az, sin_az, cos_el = _angle_tables(proj)
     k = pix_wall[flat]
     nx = np.array([wl.normal[0] for wl in walls])[k]
     ny = np.array([wl.normal[1] for wl in walls])[k]
-    return np.abs(nx * np.cos(az)[cols] + ny * np.sin(az)[cols]) * np.cos(el)[rows]
+    return np.abs(nx * cos_az[cols] + ny * sin_az[cols]) * cos_el[rows]
+
+
+def _angle_tables(proj: Projection, /) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                NDArray[np.float64]]:
+    """cos and sin of each column's centre azimuth, and cos of each row's elevation."""
+    el = np.radians(90.0 - (np.arange(proj.height) + 0.5) * proj.deg_per_row)
+    az = np.radians(-180.0 + (np.arange(proj.width) + 0.5) * proj.deg_per_px)
+    return np.cos(az), np.sin(az), np.cos(el)
 
 
 def pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
@@ -298,23 +305,30 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
         if dim_on is not None:
             n_dim_on = _mask_count(proj.pixel, dim_on, npx)
     n_all = proj.count.reshape(-1)
-    on_wall = pix_wall >= 0
-    passed = n_behind.astype(np.int64)
-    if dim_on is not None:
-        passed += np.where(n_behind > 0, n_dim_on, 0)
-    empty = on_wall & (n_all == 0) & covered
-    empty[empty] = _cos_incidence(proj, walls, pix_wall, np.flatnonzero(empty)) >= GRAZING_COS
-    on_flat = np.flatnonzero(on_wall)
-    near_normal = np.zeros(npx, dtype=bool)
-    near_normal[on_flat] = _cos_incidence(proj, walls, pix_wall, on_flat) >= NEAR_NORMAL_COS
-    rays = n_all.copy()
-    if first_returns is not None and near_normal.any():
-        by_ray = near_normal & (first_returns > 0)
-        rays[by_ray] = first_returns[by_ray]
-        passed = np.where(by_ray, np.minimum(passed, rays), passed)
-    through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
-    front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
-    on_px = on_wall & (n_all > 0) & ~through & ~front
+    fast = kernels.pixel_classes(
+        pix_wall, n_all, n_behind, n_front, n_dim_on if dim_on is not None else None,
+        first_returns, covered, proj.width, normals, _angle_tables(proj), GRAZING_COS,
+        NEAR_NORMAL_COS, params.through_fraction)
+    if fast is not None:
+        through, front, on_px, near_normal = fast
+    else:
+        on_wall = pix_wall >= 0
+        passed = n_behind.astype(np.int64)
+        if dim_on is not None:
+            passed += np.where(n_behind > 0, n_dim_on, 0)
+        empty = on_wall & (n_all == 0) & covered
+        empty[empty] = _cos_incidence(proj, walls, pix_wall, np.flatnonzero(empty)) >= GRAZING_COS
+        on_flat = np.flatnonzero(on_wall)
+        near_normal = np.zeros(npx, dtype=bool)
+        near_normal[on_flat] = _cos_incidence(proj, walls, pix_wall, on_flat) >= NEAR_NORMAL_COS
+        rays = n_all.copy()
+        if first_returns is not None and near_normal.any():
+            by_ray = near_normal & (first_returns > 0)
+            rays[by_ray] = first_returns[by_ray]
+            passed = np.where(by_ray, np.minimum(passed, rays), passed)
+        through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
+        front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
+        on_px = on_wall & (n_all > 0) & ~through & ~front
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
                    front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on,
                    near_normal=near_normal)

@@ -162,10 +162,14 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
     assert len(walls) >= 3
     covered = covered_pixels(proj)
     typical = rays.typical_intensity(scan.intensity)
+    # a second echo on every third point: bins near normal incidence count their rays
+    echo = np.where(np.arange(len(scan.points)) % 3 == 0, 2, 1).astype(np.uint8)
+    first_returns = rays.first_return_count(proj.pixel, echo, proj.height * proj.width)
 
     def run():
         first = rays.classify(scan.points, s, proj, walls, covered, params=params.openings,
-                              intensity=scan.intensity, dim_below=0.45 * typical)
+                              intensity=scan.intensity, dim_below=0.45 * typical,
+                              first_returns=first_returns)
         kept = list(range(1, len(walls)))
         again = rays.classify(scan.points, s, proj, walls[1:], covered,
                               params=params.openings, previous=first, kept=kept,
@@ -180,7 +184,8 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
         assert np.array_equal(a.dim_on, b.dim_on) and a.dim_on.any()
         assert np.array_equal(a.through, b.through) and a.through.any()
         assert np.array_equal(a.n_behind, b.n_behind) and a.n_behind.dtype == b.n_behind.dtype
-        assert np.array_equal(a.front, b.front)
+        assert np.array_equal(a.front, b.front) and np.array_equal(a.on_px, b.on_px)
+        assert np.array_equal(a.near_normal, b.near_normal) and a.near_normal.any()
         assert {0, 1, 2} <= set(np.unique(a.point_cls).tolist())
 
 
