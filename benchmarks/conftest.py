@@ -26,6 +26,10 @@ PRESETS = ("thesis", "physics")
 #: Timed rounds per size; the table reports the fastest round (the least disturbed one
 #: on a shared machine).
 ROUNDS = {"1m": 3, "10m": 2, "40m": 2, "200m": 1}
+#: Sizes run only as jobs in fresh processes (read + detect + write, and the floor): the
+#: in-process benchmarks would hold laspy's LasData of the floor and the read scan at
+#: once (9 GB at 200 M points) before detect starts.
+JOB_ONLY = {"200m"}
 RESULTS = pytest.StashKey[dict[tuple[str, str], dict[str, Any]]]()
 #: Rows of the project table (benchmarks/test_project.py): one dict per run.
 PROJECTS = pytest.StashKey[list[dict[str, Any]]]()
@@ -59,10 +63,22 @@ def bench_sizes(config: pytest.Config) -> list[str]:
 def pytest_configure(config: pytest.Config) -> None:
     config.stash[RESULTS] = {}
     config.stash[PROJECTS] = []
+    config.addinivalue_line("markers", "job: a benchmark run in a fresh process")
     # pyproject's addopts skip benchmarks in the ordinary run; --benchmark-enable here
     # means "run them" (this runs before pytest-benchmark reads its options).
     if config.getoption("benchmark_enable", default=False):
         config.option.benchmark_skip = False
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    keep, drop = [], []
+    for item in items:
+        size = getattr(item, "callspec", None) and item.callspec.params.get("size")
+        is_job = item.get_closest_marker("job") is not None
+        (drop if size in JOB_ONLY and not is_job else keep).append(item)
+    if drop:
+        config.hook.pytest_deselected(items=drop)
+        items[:] = keep
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
@@ -181,6 +197,10 @@ def results_table(results: dict[tuple[str, str], dict[str, Any]]) -> str:
             if "detect" in r and "read" in io and "write" in io:
                 total = io["read"] + r["detect"] + io["write"]
                 r["total"] = total
+            elif s in JOB_ONLY and "job_total" in r:  # the job's own read + detect + write
+                total = r["job_total"]
+                if floor_total is None and "job_total" in fl:
+                    floor_total = fl["job_total"]
             ratio = total / floor_total if total and floor_total else None
             rss, xyz = r.get("peak_rss_bytes"), r.get("xyz_bytes")
             lines.append(
@@ -193,6 +213,13 @@ def results_table(results: dict[tuple[str, str], dict[str, Any]]) -> str:
                 f"| {_f(rss / 2**30 if rss else None, '{:.2f} GiB')} "
                 f"| {_f(rss / xyz if rss and xyz else None)} |")
     lines.append("")
+    for preset in PRESETS:
+        j40, j200 = (results.get((s, preset), {}).get("job_total") for s in ("40m", "200m"))
+        n40, n200 = (results.get((s, preset), {}).get("n_points") for s in ("40m", "200m"))
+        if j40 and j200:
+            lines.append(f"Scaling {preset}: job(200m)/job(40m) = {j200 / j40:.2f}"
+                         + (f" for {n200 / n40:.2f}x the points" if n40 and n200 else "")
+                         + " (fresh processes: read + detect + write).")
     for preset in PRESETS:
         t10, t40 = (results.get((s, preset), {}).get("total") for s in ("10m", "40m"))
         d10, d40 = (results.get((s, preset), {}).get("detect") for s in ("10m", "40m"))

@@ -192,6 +192,7 @@ def _job(args: list[str]) -> dict[str, Any]:
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
+@pytest.mark.job
 def test_job_peak_rss(state: SizeState, preset: str, tmp_path: Path,
                       request: pytest.FixtureRequest, size: str, benchmark: Any) -> None:
     """read + detect + write in a fresh process: its peak resident memory."""
@@ -201,12 +202,15 @@ def test_job_peak_rss(state: SizeState, preset: str, tmp_path: Path,
         lambda: _job(["detect", str(state.scan.path), str(out), "--preset", preset]),
         rounds=1, iterations=1)
     assert info["n_points"] == info["n_labels"] == state.scan.n_points
+    assert preset == "thesis" or info["n_windows"] >= 1
     benchmark.extra_info.update(info)
     for key in ("peak_rss_bytes", "xyz_bytes", "total_s"):
         record(request.config, size, preset, key if key != "total_s" else "job_total",
                info[key])
+    record(request.config, size, preset, "n_points", info["n_points"])
 
 
+@pytest.mark.job
 def test_floor_job(state: SizeState, tmp_path: Path, request: pytest.FixtureRequest,
                    size: str, benchmark: Any) -> None:
     """The floor in a fresh process, for its peak resident memory."""
@@ -216,3 +220,4 @@ def test_floor_job(state: SizeState, tmp_path: Path, request: pytest.FixtureRequ
     assert info["n_points"] == state.scan.n_points
     benchmark.extra_info.update(info)
     record(request.config, size, "floor", "peak_rss_bytes", info["peak_rss_bytes"])
+    record(request.config, size, "floor", "job_total", info["total_s"])
