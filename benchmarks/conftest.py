@@ -44,6 +44,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="timed rounds per benchmark (default: 3 at 1m, 2 above)")
     group.addoption("--bench-table", default=None,
                     help="also write the results table (Markdown) to this file")
+    group.addoption("--bench-large-stations", default="",
+                    help="size (10m or 40m) of the two stations of the worker-memory run "
+                         "(default: not run)")
     group.addoption("--bench-stations", default="10",
                     help="comma-separated station counts of the cost-per-station runs "
                          "(small stations; default 10, the issue's 10,50,200)")

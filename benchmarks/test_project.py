@@ -53,3 +53,23 @@ def test_cost_per_station(n_stations: int, benchmark: Any, tmp_path: Path,
         "worker_peak_rss": r.worker_peak_rss})
     assert r.scans == n_stations
     assert r.windows == 4 * n_stations
+
+
+def test_worker_memory_on_large_stations(benchmark: Any, tmp_path: Path,
+                                         request: pytest.FixtureRequest) -> None:
+    """Issue 14's per-worker memory target (at most 3 x the XYZ array of the largest
+    scan) on stations of the size real TLS stations have: two stations of the 10 M or
+    40 M benchmark scan (``--bench-large-stations``; skipped unless given)."""
+    size = request.config.getoption("--bench-large-stations")
+    if not size:
+        pytest.skip("--bench-large-stations not given")
+    from benchmarks.scans import bench_scan
+
+    per_station = bench_scan(size).n_points
+    e57 = project_e57(2, size)
+    r = benchmark.pedantic(lambda: run_project(e57, tmp_path / "out", workers=2),
+                           rounds=1, iterations=1, warmup_rounds=0)
+    record_project(request.config, {
+        "run": f"2 x {size}", "stations": r.scans, "points_per_station": per_station,
+        "workers": 2, "seconds": r.seconds, "worker_peak_rss": r.worker_peak_rss})
+    assert r.scans == 2 and r.windows >= 4
