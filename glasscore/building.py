@@ -805,17 +805,34 @@ def _write_scan_part(job: ScanJob, cache: Path, parts: Path, labels: ScanLabels,
         write_at(base.with_suffix(".las"), off,
                  las_part_records(header, pts, scan.intensity, lab, job.index))
         write_ply(base.with_suffix(".ply"), pts, scalars=lab)
+    n = pts.shape[0]
+    inten = scan.intensity
     for role, (path, off, size) in spec.targets.items():
         if role == "clean":
-            keep = ~ghost if ghost.size else np.ones(pts.shape[0], dtype=bool)
-            rec = las_part_records(header, pts[keep], None if scan.intensity is None
-                                   else scan.intensity[keep],
-                                   {k: v[keep] for k, v in lab.items()}, job.index)
-            write_at(Path(path), off + labels.clean_start * size, rec)
-        elif role == "las":
-            write_at(Path(path), off + labels.start * size,
-                     las_part_records(header, pts, scan.intensity, lab, job.index))
-        else:
-            write_at(Path(path), off + labels.start * size,
-                     ply_part_records(pts, lab, LABELS))
-    return {"n": int(pts.shape[0])}
+            keep = ~ghost if ghost.size else np.ones(n, dtype=bool)
+            at = off + labels.clean_start * size
+            for sl in _blocks(n):
+                k = keep[sl]
+                rec = las_part_records(header, pts[sl][k], None if inten is None
+                                       else inten[sl][k],
+                                       {name: v[sl][k] for name, v in lab.items()}, job.index)
+                write_at(Path(path), at, rec)
+                at += len(rec) * size
+            continue
+        for sl in _blocks(n):
+            part = {name: v[sl] for name, v in lab.items()}
+            rec = (las_part_records(header, pts[sl], None if inten is None else inten[sl],
+                                    part, job.index) if role == "las"
+                   else ply_part_records(pts[sl], part, LABELS))
+            write_at(Path(path), off + (labels.start + sl.start) * size, rec)
+    return {"n": int(n)}
+
+
+#: Points per block of a scan's labelled records: a block's LAS records take 76 MB,
+#: where a 41.6 M-point station's took 1.6 GB at once, beside its points.
+#: ``GLASSCORE_PART_BLOCK`` sets another (the tests write in tiny blocks with it).
+PART_BLOCK = int(os.environ.get("GLASSCORE_PART_BLOCK", "") or 1 << 21)
+
+
+def _blocks(n: int, /) -> list[slice]:
+    return [slice(s, min(s + PART_BLOCK, n)) for s in range(0, n, PART_BLOCK)]

@@ -92,26 +92,7 @@ def read_e57(p: Path, scan_index: int) -> Scan:
                 f"scan(s), valid indices 0..{count - 1}"
             )
         header = e57.get_header(scan_index)
-        fields = set(header.point_fields)
-        # pye57 drops points flagged in cartesian/sphericalInvalidState itself.
-        # transform=True: points in the file's frame (the scan's pose applied).
-        data = e57.read_scan(scan_index, intensity="intensity" in fields, colors=False,
-                             ignore_missing_fields=True, transform=True)
-        if "cartesianX" in data:
-            pts = np.column_stack([np.asarray(data["cartesianX"], dtype=np.float64),
-                                   np.asarray(data["cartesianY"], dtype=np.float64),
-                                   np.asarray(data["cartesianZ"], dtype=np.float64)])
-        else:
-            raise InputFileError(f"E57 scan {scan_index} of {p.name!r} has no coordinates")
-        intensity = None
-        if "intensity" in data:
-            raw = np.asarray(data["intensity"], dtype=np.float64)
-            lim = _e57_intensity_limits(header)
-            if lim is not None and lim[1] > lim[0]:
-                raw = (raw - lim[0]) / (lim[1] - lim[0])
-            elif raw.size and raw.max() > 1:
-                raw = raw / raw.max()
-            intensity = raw.astype(np.float32)
+        pts, intensity = _read_points(e57, header, p, scan_index)
         scanner = _e57_pose_translation(header)
     except InputFileError:
         raise
@@ -120,6 +101,81 @@ def read_e57(p: Path, scan_index: int) -> Scan:
             f"cannot read scan {scan_index} of {p.name!r}: {first_line(exc)}") from exc
     return Scan(points=pts, intensity=intensity, scanner=scanner, source=p,
                 scan_index=scan_index, scan_count=count)
+
+
+#: Points per block when reading a scan: its buffers take about 40 bytes a point.
+E57_CHUNK = 1 << 20
+
+
+def _read_points(e57: Any, header: Any, p: Path, scan_index: int,
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float32] | None]:
+    """A scan's points in the file's frame and its intensities, block by block.
+
+    What pye57's ``read_scan(transform=True)`` gives (points flagged in the
+    cartesian or spherical invalid state dropped, spherical coordinates converted, the
+    pose applied with the same formulas), but written block by block into one (N, 3)
+    array: pye57 holds every field of the whole scan, then a transposed copy, then the
+    transformed one (about 80 bytes a point: 3.3 GB for a 41.6 M-point station).
+    """
+    from pye57.e57 import COORDINATE_SYSTEMS  # pye57 is importable: _open succeeded
+    from pye57.utils import convert_spherical_to_cartesian
+
+    fields_in = set(header.point_fields)
+    spherical = (header.get_coordinate_system(COORDINATE_SYSTEMS)
+                 is COORDINATE_SYSTEMS.SPHERICAL)
+    coords = (["sphericalRange", "sphericalAzimuth", "sphericalElevation"] if spherical
+              else ["cartesianX", "cartesianY", "cartesianZ"])
+    if not set(coords) <= fields_in:
+        raise InputFileError(f"E57 scan {scan_index} of {p.name!r} has no coordinates")
+    state = "sphericalInvalidState" if spherical else "cartesianInvalidState"
+    fields = coords + [f for f in ("intensity", state) if f in fields_in]
+    n = int(header.point_count)
+    pts = np.empty((n, 3), dtype=np.float64)
+    inten = np.empty(n if "intensity" in fields else 0, dtype=np.float64)
+    rotation = translation = None
+    if header.has_pose():
+        from pyquaternion import Quaternion  # pye57's own dependency, as its to_global
+
+        rotation = Quaternion(header.rotation).rotation_matrix
+        translation = np.asarray(header.translation, dtype=np.float64).reshape(3, 1)
+    data, buffers = e57.make_buffers(fields, min(E57_CHUNK, max(n, 1)))
+    reader = header.points.reader(buffers)
+    m = 0
+    try:
+        while True:
+            got = int(reader.read())
+            if got == 0:
+                break
+            block = {f: v[:got] for f, v in data.items()}
+            if state in block:
+                valid = ~block[state].astype("?")
+                block = {f: v[valid] for f, v in block.items()}
+            k = len(block[coords[0]])
+            xyz = np.array([block[c] for c in coords]).T
+            if spherical:
+                xyz = convert_spherical_to_cartesian(xyz)
+            if rotation is not None and translation is not None:
+                xyz = (np.dot(rotation, xyz.T) + translation).T
+            if m + k > n:
+                raise InputFileError(f"scan {scan_index} of {p.name!r} holds more points "
+                                     f"than the {n} its header declares")
+            pts[m:m + k] = xyz
+            if inten.size:
+                inten[m:m + k] = block["intensity"]
+            m += k
+    finally:
+        reader.close()
+    pts = pts[:m] if m < n else pts
+    intensity = None
+    if inten.size:
+        raw = inten[:m]
+        lim = _e57_intensity_limits(header)
+        if lim is not None and lim[1] > lim[0]:
+            raw = (raw - lim[0]) / (lim[1] - lim[0])
+        elif raw.size and raw.max() > 1:
+            raw = raw / raw.max()
+        intensity = raw.astype(np.float32)
+    return pts, intensity
 
 
 def _e57_intensity_limits(header: Any) -> tuple[float, float] | None:

@@ -378,3 +378,24 @@ def test_a_second_run_at_the_same_time_gives_no_dashboard_warning():
             assert client.submit(sum, [1, 2]).result() == 3
     finally:
         holder.close()
+
+
+@pytest.mark.slow
+def test_labelled_parts_written_in_blocks_are_the_same(survey: Path,
+                                                       tmp_path: Path, monkeypatch):
+    """Each scan's labelled records go into the project's files block by block: with
+    blocks of 5,000 points the LAS, the PLY and the clean LAS are the same bytes."""
+    runs = {}
+    for name, block in (("whole", ""), ("blocks", "5000")):
+        monkeypatch.setenv("GLASSCORE_PART_BLOCK", block)
+        out = tmp_path / name
+        proc = _glasscore("detect", survey / "office.e57", "--out", out, "--workers", "1",
+                          "--clean")
+        assert proc.returncode == 0, proc.stderr
+        runs[name] = out
+    for f in ("office_glass.las", "office_clean.las"):
+        a, b = laspy.read(runs["whole"] / f), laspy.read(runs["blocks"] / f)
+        assert len(a.points) > 5000 * 3
+        assert a.points.array.tobytes() == b.points.array.tobytes()
+    ply = [(runs[k] / "office_glass.ply").read_bytes() for k in ("whole", "blocks")]
+    assert ply[0] == ply[1]

@@ -244,3 +244,40 @@ def test_shared_real_scans_load(name, count):
         assert scan.intensity is not None and scan.scan_count == 1
         with pytest.raises(InputFileError, match="out of range"):
             read_scan(path, scan_index=1)
+
+
+@pytest.mark.parametrize("chunk", [1 << 20, 777], ids=["one-block", "many-blocks"])
+def test_e57_read_in_blocks_equals_pye57_read_scan(tmp_path, monkeypatch, chunk):
+    """The block-by-block E57 reader gives pye57's ``read_scan(transform=True)`` bit for
+    bit: a posed scan, points flagged invalid dropped, intensities scaled."""
+    pye57 = pytest.importorskip("pye57")
+    import glasscore.io.e57 as e57_io
+
+    rng = np.random.default_rng(4)
+    n = 5_000
+    local = rng.uniform(-5, 5, (n, 3))
+    invalid = np.zeros(n, dtype=np.int8)
+    invalid[::13] = 1
+    path = tmp_path / "posed.e57"
+    f = pye57.E57(str(path), mode="w")
+    yaw = 0.7
+    f.write_scan_raw({"cartesianX": local[:, 0], "cartesianY": local[:, 1],
+                      "cartesianZ": local[:, 2], "intensity": rng.uniform(0, 2000, n),
+                      "cartesianInvalidState": invalid},
+                     rotation=np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]),
+                     translation=np.array([85000.0, 445000.0, 12.0]))
+    f.close()
+    monkeypatch.setattr(e57_io, "E57_CHUNK", chunk)
+    got = e57_io.read_e57(path, 0)
+    reader = pye57.E57(str(path))
+    ref = reader.read_scan(0, intensity=True, ignore_missing_fields=True, transform=True)
+    want = np.column_stack([ref["cartesianX"], ref["cartesianY"], ref["cartesianZ"]])
+    assert got.points.shape == (n - len(invalid[::13]), 3)
+    assert np.array_equal(got.points, want)
+    assert got.intensity is not None and got.intensity.max() <= 1.0
+    raw = np.asarray(ref["intensity"], dtype=np.float64)
+    limits = e57_io._e57_intensity_limits(reader.get_header(0))
+    assert limits is not None
+    lo, hi = limits
+    assert hi > lo
+    assert np.allclose(got.intensity, (raw - lo) / (hi - lo), atol=1e-6)
