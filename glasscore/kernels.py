@@ -3,14 +3,16 @@
 A few loops of the detector touch every (point, hypothesis) pair or every point several
 times over; numpy then makes an array per step of the arithmetic, and the time goes into
 memory traffic. Each such loop is written here once as plain Python over scalars, which
-numba compiles (``njit``, cached on disk beside this module, so only the first run on a
-machine pays the 0.5 s of compiling), and once as the numpy code it replaces. The
-numpy version runs where numba cannot be imported (an embedded Python such as
-CloudCompare's may lack it) or where ``GLASSCORE_NUMBA=0`` is set; the tests compare the
-two on the same inputs.
+numba compiles (``njit``, cached on disk beside this module: the first run on a machine
+compiles for about a second, later processes load the cache in about 0.5 s), and once as
+the numpy code it replaces. The numpy version runs where numba cannot be imported (an
+embedded Python such as CloudCompare's may lack it) or where ``GLASSCORE_NUMBA=0`` is
+set; the tests compare the two on the same inputs.
 
 Both give the same result up to the order of a floating-point sum (a relative 1e-14 on
-the office sample's hypothesis weights).
+the office sample's hypothesis weights) and the last bit of a trigonometric function
+(numpy's vectorised ``arctan2`` against the C library's, in :func:`direction_pass`);
+most kernels give the same bits.
 """
 
 from __future__ import annotations
@@ -263,7 +265,7 @@ def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, kr: int, k
             out[k, 0], out[k, 1], out[k, 2] = nx / norm, ny / norm, nz / norm
 
 
-def ring_rings(pixels: NDArray[np.int64], h: int, w: int, kr: int = 1, kc: int = 1, /,
+def neighbour_pixels(pixels: NDArray[np.int64], h: int, w: int, kr: int = 1, kc: int = 1, /,
                ) -> list[NDArray[np.int64]]:
     """The flat pixels (here, right, left, down, up) ``kc`` columns and ``kr`` rows away
     from each of ``pixels``, azimuth wrapping around, rows clipped to the grid."""
@@ -289,7 +291,7 @@ def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
              int(kc), out)
         return out
     row = np.asarray(pixels, dtype=np.int64) // w
-    ring = ring_rings(pixels, h, w, kr, kc)
+    ring = neighbour_pixels(pixels, h, w, kr, kc)
     cnt = acc[3]
     cen = (acc[:3] / np.maximum(cnt, 1)).T
     here, right, left, down, up = (cen[lut[p]] for p in ring)

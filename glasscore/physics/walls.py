@@ -57,7 +57,7 @@ def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
     """
     h, w = proj.height, proj.width
     kr, kc = normal_spacing(proj)
-    ring = kernels.ring_rings(np.asarray(flat_pixels, dtype=np.int64), h, w, kr, kc)
+    ring = kernels.neighbour_pixels(np.asarray(flat_pixels, dtype=np.int64), h, w, kr, kc)
     lut = np.full(h * w + 1, -1, dtype=np.int64)  # spare last slot for pixel -1
     mark = np.zeros(h * w, dtype=bool)
     for p in ring:
