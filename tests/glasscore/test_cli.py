@@ -308,8 +308,24 @@ def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
     assert kinds and set(kinds) <= {"glass", "mirror", "opening"}
 
 
+@pytest.fixture(scope="module")
+def slow_scan(tmp_path_factory) -> Path:
+    """The office at 0.1 degrees (5.4 M points) with its scanner sidecar: a detection of
+    several seconds, so that every moment of the interrupt test lands before its end
+    (the hall sample is detected in well under a second once the kernels are compiled)."""
+    from glasscore.evaluation.simulate import build_scene, stream_scan_to_las
+
+    scene = build_scene("office", seed=1)
+    path = tmp_path_factory.mktemp("slow") / "office.las"
+    stream_scan_to_las(scene, path, step_deg=0.1)
+    path.with_name("office.scanner.txt").write_text(
+        " ".join(f"{v:.9f}" for v in scene.scanner_world) + "\n", encoding="utf-8")
+    return path
+
+
 @pytest.mark.parametrize("after_s", [0.3, 0.8, 1.5, 3.0])
-def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path, after_s):
+def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path, after_s,
+                                                                        slow_scan):
     """SIGINT while the imports load, while the scan is read and while it is detected.
 
     A signal that lands before Python has installed its own handler (the first
@@ -318,7 +334,7 @@ def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path,
     import signal
     import time
 
-    sample = Path(__file__).parents[2] / "sample_data" / "hall" / "hall.laz"
+    sample = slow_scan
     out = tmp_path / "out"
     script = "from glasscore.console import main; raise SystemExit(main())"
     proc = subprocess.Popen([sys.executable, "-c", script, "detect", str(sample), "--out",
