@@ -337,9 +337,12 @@ def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path,
     sample = slow_scan
     out = tmp_path / "out"
     script = "from glasscore.console import main; raise SystemExit(main())"
+    # As in a terminal: a test run started in the background (a CI job, `cmd &`) has
+    # SIGINT ignored, which the child would inherit, and Python then installs no handler.
     proc = subprocess.Popen([sys.executable, "-c", script, "detect", str(sample), "--out",
                              str(out), "--no-progress"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(after_s)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
