@@ -454,13 +454,19 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
     On a wall with a regular grid of mullions (transoms), a column standing in front of
     one hides the edge of the pane beside it: the pane is found only as far as the
     column's shadow. Where the strip between an edge and the next separator line beyond
-    it is mostly occluded, free of other pieces and no wider than ``bridge_m`` or
+    it is mostly occluded, free of other pieces that could be panes themselves (at least
+    ``min_size_m`` across) and no wider than ``bridge_m`` or
     ``GRID_COMPLETE_SHARE`` of the grid's step, whichever is more, the edge moves to that
     line. The grid comes from the separators seen elsewhere on the wall. (A column's
     shadow at oblique incidence is wider than the column: 1.1 m beside a 1.95 m pane of
     the simulated hall, at 51 degrees.)
     """
     out = []
+    # Pieces that are no opening by themselves (under min_size_m across: a sliver of
+    # through pixels in a transom's strip, which a 0.6 mm move of the scanner can make
+    # or lose on the hall sample) do not hold a strip against its pane.
+    panes = [o for o in ops if min(o.box[1] - o.box[0], o.box[3] - o.box[2])
+             >= params.min_size_m]
     for op in ops:
         box = list(op.box)
         for axis in (0, 1):
@@ -482,7 +488,7 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                     continue
                 strip = list(box)
                 strip[2 * axis], strip[2 * axis + 1] = sorted((edge, line))
-                if any(_overlap(strip, other.box) for other in ops if other is not op):
+                if any(_overlap(strip, other.box) for other in panes if other is not op):
                     continue  # the strip holds another pane's piece: not this pane's
                 occluded, _ = box_classes(wall, proj, cls_img,
                                           (strip[0], strip[1], strip[2], strip[3]))
