@@ -62,7 +62,11 @@ def _kernel(fn: Callable[..., Any], use_numba: bool | None, /) -> Callable[..., 
             raise RuntimeError("numba is not available")
         return None
     if fn.__name__ not in _compiled:
-        _compiled[fn.__name__] = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+        try:
+            jit = numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+        except RuntimeError:  # no writable place for the cache: compile in each process
+            jit = numba.njit(cache=False, nogil=True, error_model="numpy")(fn)
+        _compiled[fn.__name__] = jit
     return _compiled[fn.__name__]
 
 

@@ -237,3 +237,25 @@ def test_normals_on_a_fine_grid_are_taken_across_half_a_degree():
     assert ok.mean() > 0.9
     # (from the next bins: a median tilt of 43 degrees; from half a degree: 5)
     assert np.median(np.abs(normals[ok, 0])) > np.cos(np.radians(10))
+
+
+@needs_numba
+def test_kernels_compile_without_a_writable_cache(monkeypatch):
+    """Where numba finds nowhere to write its cache (a read-only install and home), it
+    refuses ``cache=True`` with a RuntimeError: the kernels then compile uncached."""
+    import numba
+
+    class NoCache:
+        @staticmethod
+        def njit(*, cache, **kw):
+            if cache:
+                raise RuntimeError("cannot cache function: no locator available")
+            return numba.njit(cache=False, **kw)
+
+    monkeypatch.setattr(kernels, "_import_numba", lambda: NoCache)
+    monkeypatch.setattr(kernels, "_compiled", {})
+    rng = np.random.default_rng(0)
+    args = _lines(rng, 2_000, 50)
+    a = kernels.hypothesis_weights(*args, 0.05, 0.85, use_numba=True)
+    b = kernels.hypothesis_weights(*args, 0.05, 0.85, use_numba=False)
+    assert np.allclose(a, b, rtol=1e-12) and b.max() > 0
