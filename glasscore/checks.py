@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from glasscore import kernels
 from glasscore.errors import EmptyCloudError, ScannerPositionError
 
 
@@ -77,12 +78,10 @@ def finite_bounds(points: NDArray[np.float64], /) -> tuple[NDArray[np.float64],
     by block in numpy, so no copy of the whole cloud is made (the values are those of
     ``points[finite].min(axis=0)`` / ``.max(axis=0)``). None if no row is finite.
     """
-    from glasscore import kernels
-
-    if points.dtype == np.float64:
-        found = kernels.finite_bounds(points)
-        if found is not False:
-            return found if isinstance(found, tuple) else None
+    found = kernels.finite_bounds(points) if points.dtype == np.float64 else None
+    if found is not None:
+        lo, hi = found
+        return (lo, hi) if np.isfinite(lo).all() else None
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for start in range(0, points.shape[0], BOUNDS_CHUNK):

@@ -466,33 +466,30 @@ def scale_into(raw: tuple[NDArray[np.integer], NDArray[np.integer], NDArray[np.i
         out[:, k] = raw[k] * scales[k] + offsets[k]
 
 
-def _finite_bounds_py(points: Any, lo: Any, hi: Any) -> int:
-    n_finite = 0
+def _finite_bounds_py(points: Any, lo: Any, hi: Any) -> None:
     for i in range(points.shape[0]):
         x, y, z = points[i, 0], points[i, 1], points[i, 2]
         if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
             continue
-        n_finite += 1
         lo[0] = min(lo[0], x)
         lo[1] = min(lo[1], y)
         lo[2] = min(lo[2], z)
         hi[0] = max(hi[0], x)
         hi[1] = max(hi[1], y)
         hi[2] = max(hi[2], z)
-    return n_finite
 
 
 def finite_bounds(points: NDArray[np.float64], /,
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | bool | None:
-    """(min, max) over the rows with three finite coordinates, in one compiled pass; None
-    if no row is finite; False where numba is not available (the caller uses numpy)."""
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """(min, max) over the rows with three finite coordinates, in one compiled pass
+    (``inf`` and ``-inf`` where no row is finite); None where numba is not available
+    (the caller uses numpy)."""
     kern = _kernel(_finite_bounds_py, None)
     if kern is None:
-        return False
+        return None
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
-    if kern(points, lo, hi) == 0:
-        return None
+    kern(points, lo, hi)
     return lo, hi
 
 
