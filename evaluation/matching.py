@@ -311,6 +311,8 @@ class DetectionSet:
     deg_per_px_el : float or None
         The image's elevation step where it differs from ``deg_per_px``.
     image_size : (width, height) or None
+    az0_deg, el0_deg : float
+        Where the image's columns start after azimuth -180 and its rows below +90.
     """
 
     detections: list[Detection]
@@ -322,6 +324,8 @@ class DetectionSet:
     source: str | None = None
     deg_per_px_el: float | None = None
     preset: str | None = None
+    az0_deg: float = 0.0
+    el0_deg: float = 0.0
 
     @property
     def glass_claims(self) -> list[Detection]:
@@ -387,7 +391,8 @@ def load_detections(det_dir: str | Path, /, *,
         image_size=(int(image["width"]), int(image["height"])) if "width" in image else None,
         folder=d, source=doc.get("source"), preset=doc.get("preset"),
         deg_per_px_el=(float(image["deg_per_px_el"]) if "deg_per_px_el" in image
-                       and image["deg_per_px_el"] != image.get("deg_per_px") else None))
+                       and image["deg_per_px_el"] != image.get("deg_per_px") else None),
+        az0_deg=float(image.get("az0_deg", 0.0)), el0_deg=float(image.get("el0_deg", 0.0)))
 
 
 def _read_labels(d: Path, doc: dict[str, Any], *, scene_points: ArrayLike | None,

@@ -465,12 +465,13 @@ def plot_sweep(param: str, values: Sequence[Any], totals: Sequence[Mapping[str, 
 
 
 def project_to_image(points: ArrayLike, scanner: ArrayLike, deg_per_px: float,
-                     deg_el: float | None = None, /
-                     ) -> NDArray[np.float64]:
+                     deg_el: float | None = None, az0_deg: float = 0.0,
+                     el0_deg: float = 0.0, /) -> NDArray[np.float64]:
     """Image coordinates ``(col, row)`` of points, as glasscore's spherical image.
 
     ``azimuth = atan2(dy, dx)``, ``elevation = asin(dz / r)`` relative to the scanner;
-    ``col = (azimuth + 180) / deg_per_px``, ``row = (90 - elevation) / deg_el``.
+    ``col = (azimuth + 180 - az0_deg) / deg_per_px``,
+    ``row = (90 - el0_deg - elevation) / deg_el``.
 
     Parameters
     ----------
@@ -489,11 +490,11 @@ def project_to_image(points: ArrayLike, scanner: ArrayLike, deg_per_px: float,
     az = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
     el = np.degrees(np.arcsin(np.clip(d[:, 2] / np.where(r > 0, r, 1.0), -1.0, 1.0)))
     de = deg_per_px if deg_el is None else deg_el
-    return np.stack([(az + 180.0) / deg_per_px, (90.0 - el) / de], axis=1)
+    return np.stack([(az + 180.0 - az0_deg) / deg_per_px, (90.0 - el0_deg - el) / de], axis=1)
 
 
 def _draw_quad(img: NDArray[np.uint8], corners: NDArray[np.float64], scanner: ArrayLike,
-               deg_per_px: float | tuple[float, float | None], colour: tuple[int, int, int],
+               deg_per_px: float | tuple[float, ...], colour: tuple[int, int, int],
                thickness: int) -> None:
     import cv2
 
@@ -501,7 +502,7 @@ def _draw_quad(img: NDArray[np.uint8], corners: NDArray[np.float64], scanner: Ar
     for i in range(4):
         a, b = corners[i], corners[(i + 1) % 4]
         seg = a + np.linspace(0.0, 1.0, 48)[:, None] * (b - a)
-        steps = deg_per_px if isinstance(deg_per_px, tuple) else (deg_per_px, None)
+        steps = deg_per_px if isinstance(deg_per_px, tuple) else (deg_per_px,)
         px = project_to_image(seg, scanner, *steps)
         # split where the edge wraps around azimuth +-180
         breaks = np.nonzero(np.abs(np.diff(px[:, 0])) > width / 2)[0] + 1
@@ -587,7 +588,8 @@ def overlay_image(base: NDArray[np.uint8] | None, score: SceneScore, detections:
         img = np.ascontiguousarray(np.repeat(np.repeat(img, k, axis=0), k, axis=1))
     scanner = detections.scanner
     # bin c spans columns [c, c + 1) of the grid, [k c, k c + k) here
-    dpp = (detections.deg_per_px / k, (detections.deg_per_px_el or detections.deg_per_px) / k)
+    dpp = (detections.deg_per_px / k, (detections.deg_per_px_el or detections.deg_per_px) / k,
+           detections.az0_deg, detections.el0_deg)
 
     def project(pts: NDArray[np.float64]) -> NDArray[np.float64]:
         return project_to_image(pts, scanner, *dpp)

@@ -2,7 +2,10 @@
 
 Image layout: ``height = round(180 / deg_per_px)`` rows, row 0 at elevation +90 degrees;
 ``width = round(360 / deg_per_px)`` columns, column 0 at azimuth -180 degrees. With the
-thesis's 0.1 degree this is the 1800 x 3600 image of §5.3.3.
+thesis's 0.1 degree this is the 1800 x 3600 image of §5.3.3. A grid fitted to the
+scanner's own raster (:func:`glasscore.physics.grid.auto_grid`) starts its columns
+``az0_deg`` after -180 degrees and its rows ``el0_deg`` below +90, so that the edges of
+its bins fall midway between the scanner's rays (both offsets are 0 otherwise).
 
 Angles are taken relative to the scanner (the thesis's eq. 4.2/4.3 are written with the
 point's absolute coordinates, which only holds for a scanner at the origin) and the
@@ -65,11 +68,36 @@ class Projection:
     #: azimuth step of a column): a spinning lidar's rings lie further apart than its
     #: steps along a ring.
     deg_el: float | None = None
+    #: Where column 0 starts after azimuth -180, and row 0 below elevation +90, degrees.
+    az0_deg: float = 0.0
+    el0_deg: float = 0.0
 
     @property
     def deg_per_row(self) -> float:
         """Elevation step of a row, degrees."""
         return self.deg_per_px if self.deg_el is None else self.deg_el
+
+    def pixel_of(self, az_deg: NDArray[np.float64], el_deg: NDArray[np.float64], /,
+                 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(row, col) of directions in this image (:func:`pixel_of`)."""
+        return pixel_of(az_deg, el_deg, self.deg_per_px, self.deg_el, self.az0_deg,
+                        self.el0_deg)
+
+    def direction_of(self, col: NDArray[np.float64], row: NDArray[np.float64], /,
+                     ) -> NDArray[np.float64]:
+        """Unit directions of (fractional) pixel positions (:func:`direction_of`)."""
+        return direction_of(col, row, self.deg_per_px, self.deg_el, self.az0_deg,
+                            self.el0_deg)
+
+    def column_azimuths_deg(self) -> NDArray[np.float64]:
+        """Azimuth of each column's centre, degrees."""
+        return -180.0 + self.az0_deg + (np.arange(self.width, dtype=np.float64) + 0.5
+                                        ) * self.deg_per_px
+
+    def row_elevations_deg(self) -> NDArray[np.float64]:
+        """Elevation of each row's centre, degrees."""
+        return 90.0 - self.el0_deg - (np.arange(self.height, dtype=np.float64) + 0.5
+                                      ) * self.deg_per_row
 
     def release_statistics(self, *names: str) -> None:
         """Drop per-bin statistics images (about 100 MB each at 40 M points) once a caller
@@ -109,30 +137,34 @@ def angles_deg(rel: NDArray[np.floating], /) -> tuple[NDArray[np.float64], NDArr
 
 
 def pixel_of(az_deg: NDArray[np.float64], el_deg: NDArray[np.float64], deg_per_px: float,
-             deg_el: float | None = None, /) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+             deg_el: float | None = None, az0_deg: float = 0.0, el0_deg: float = 0.0, /,
+             ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """(row, col) of directions; azimuth wraps, elevation is clipped into the image."""
     height, width = grid_shape(deg_per_px, deg_el)
-    row = np.floor((90.0 - el_deg) / (deg_per_px if deg_el is None else deg_el)
+    row = np.floor(((90.0 - el0_deg) - el_deg) / (deg_per_px if deg_el is None else deg_el)
                    ).astype(np.int64)
-    col = np.floor((az_deg + 180.0) / deg_per_px).astype(np.int64)
+    col = np.floor((az_deg + (180.0 - az0_deg)) / deg_per_px).astype(np.int64)
     return np.clip(row, 0, height - 1), np.mod(col, width)
 
 
 def direction_of(col: NDArray[np.float64], row: NDArray[np.float64], deg_per_px: float,
-                 deg_el: float | None = None, /) -> NDArray[np.float64]:
+                 deg_el: float | None = None, az0_deg: float = 0.0, el0_deg: float = 0.0,
+                 /) -> NDArray[np.float64]:
     """Unit direction vectors (K, 3) of image positions given in (fractional) pixels.
 
-    Pixel ``(c, r)`` covers azimuth ``[-180 + c*d, -180 + (c+1)*d)``; its centre is
-    ``c + 0.5``. Rows step by ``deg_el`` where given, else by ``deg_per_px``.
+    Pixel ``(c, r)`` covers azimuth ``[-180 + a0 + c*d, -180 + a0 + (c+1)*d)`` (``a0`` =
+    ``az0_deg``); its centre is ``c + 0.5``. Rows step by ``deg_el`` where given, else by
+    ``deg_per_px``, from ``90 - el0_deg``.
     """
-    az = np.radians(-180.0 + np.asarray(col, dtype=np.float64) * deg_per_px)
-    el = np.radians(90.0 - np.asarray(row, dtype=np.float64)
+    az = np.radians(-180.0 + az0_deg + np.asarray(col, dtype=np.float64) * deg_per_px)
+    el = np.radians(90.0 - el0_deg - np.asarray(row, dtype=np.float64)
                     * (deg_per_px if deg_el is None else deg_el))
     return np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
 
 
 def _bin_chunk(block: NDArray[np.float64], scanner: NDArray[np.float64], deg_per_px: float,
                height: int, width: int, deg_el: float | None = None,
+               az0_deg: float = 0.0, el0_deg: float = 0.0,
                ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_] | None]:
     """Flat bin (-1 = none), range and validity of one chunk of points, in one pass.
 
@@ -165,11 +197,12 @@ def _bin_chunk(block: NDArray[np.float64], scanner: NDArray[np.float64], deg_per
         el[~positive] = 0.0
         el[~ok] = 0.0
         az[~ok] = 0.0
-    # row = floor((90 - el) / d), col = floor((az + 180) / d): integers, exact in float64.
-    np.subtract(90.0, el, out=el)
+    # row = floor((90 - el0 - el) / d), col = floor((az + 180 - az0) / d): integers, exact
+    # in float64 (with both offsets 0, the bits of the grid without them).
+    np.subtract(90.0 - el0_deg, el, out=el)
     np.divide(el, deg_per_px if deg_el is None else deg_el, out=el)
     np.floor(el, out=el)
-    np.add(az, 180.0, out=az)
+    np.add(az, 180.0 - az0_deg, out=az)
     np.divide(az, deg_per_px, out=az)
     np.floor(az, out=az)
     row = el.astype(np.int64)
@@ -187,7 +220,8 @@ def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
             deg_per_px: float,
             progress: Callable[[float], None] | None = None,
             intensity: NDArray[np.floating] | None = None,
-            two_pass: bool = True, deg_el: float | None = None) -> Projection:
+            two_pass: bool = True, deg_el: float | None = None,
+            az0_deg: float = 0.0, el0_deg: float = 0.0) -> Projection:
     """Bin points by direction from the scanner and compute per-bin range statistics.
 
     Parameters
@@ -208,14 +242,20 @@ def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
         the image's 8-bit steps; the second pass costs as much as the first.
     deg_el : float, optional
         A row's elevation step where it differs from the azimuth step (one pass only).
+    az0_deg, el0_deg : float
+        Where column 0 starts after azimuth -180 and row 0 below elevation +90, degrees
+        (one pass only where not 0).
     """
     height, width = grid_shape(deg_per_px, deg_el)
     n = points.shape[0]
     scanner = np.asarray(scanner, dtype=np.float64)
     if not two_pass:
-        return _project_one_pass(points, scanner, deg_per_px, progress, intensity, deg_el)
+        return _project_one_pass(points, scanner, deg_per_px, progress, intensity, deg_el,
+                                 az0_deg, el0_deg)
     if deg_el is not None and deg_el != deg_per_px:
         raise ValueError("separate elevation steps need the one-pass projection")
+    if az0_deg or el0_deg:
+        raise ValueError("a grid offset needs the one-pass projection")
     npx = height * width
     pixel = np.empty(n, dtype=np.int32)
     count = np.zeros(npx, dtype=np.int64)
@@ -268,7 +308,8 @@ def project(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
 def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
                       deg_per_px: float, progress: Callable[[float], None] | None,
                       intensity: NDArray[np.floating] | None,
-                      deg_el: float | None = None) -> Projection:
+                      deg_el: float | None = None, az0_deg: float = 0.0,
+                      el0_deg: float = 0.0) -> Projection:
     """:func:`project` with ``two_pass=False``.
 
     The sums are scattered in place (:func:`glasscore.kernels.scatter_stats`, compiled,
@@ -291,7 +332,7 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
     for start in range(0, n, POINT_BLOCK):
         stop = min(start + POINT_BLOCK, n)
         pix, r, _ = _bin_chunk(points[start:stop], scanner, deg_per_px, height, width,
-                               deg_el)
+                               deg_el, az0_deg, el0_deg)
         pixel[start:stop] = pix
         kernels.scatter_stats(pix, r, None if intensity is None else intensity[start:stop],
                               count, sum_r, sum_sq, sum_i)
@@ -314,4 +355,5 @@ def _project_one_pass(points: NDArray[np.float64], scanner: NDArray[np.float64],
         deg_per_px=deg_per_px, height=height, width=width, pixel=pixel,
         count=count.reshape(height, width), mean=mean.reshape(height, width),
         variance=variance.reshape(height, width),
-        intensity_mean=None if sum_i is None else sum_i.reshape(height, width), deg_el=deg_el)
+        intensity_mean=None if sum_i is None else sum_i.reshape(height, width), deg_el=deg_el,
+        az0_deg=az0_deg, el0_deg=el0_deg)

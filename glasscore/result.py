@@ -136,6 +136,10 @@ class DetectionResult:
     #: The scanner-free method's grid cell on the wall plane (its images are that grid,
     #: ``deg_per_px`` is 0 there).
     cell_m: float | None = None
+    #: Where column 0 starts after azimuth -180, and row 0 below elevation +90, degrees
+    #: (a grid fitted to the scanner's raster; 0 otherwise).
+    az0_deg: float = 0.0
+    el0_deg: float = 0.0
 
     def to_json(self, *, source: str, preset: str, params: dict[str, Any]) -> dict[str, Any]:
         """The ``windows.json`` document of the output contract (docs/output-contract.md)."""
@@ -157,6 +161,11 @@ class DetectionResult:
             # Rows step further than columns (a ring lidar): an additive key, written
             # only then, so square-grid documents stay as they were.
             doc["image"]["deg_per_px_el"] = float(self.deg_el)
+        if self.az0_deg or self.el0_deg:
+            # A grid fitted to the scanner's raster starts off the round angles: additive
+            # keys, written only then.
+            doc["image"]["az0_deg"] = float(self.az0_deg)
+            doc["image"]["el0_deg"] = float(self.el0_deg)
         if self.cell_m is not None:
             doc["image"]["cell_m"] = float(self.cell_m)
         if self.ghost is not None:

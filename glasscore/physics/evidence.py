@@ -54,7 +54,7 @@ from glasscore.params import OpeningsParams
 from glasscore.physics.openings import Opening, box_classes
 from glasscore.physics.rays import BEHIND, FRONT, ON
 from glasscore.physics.walls import Wall
-from glasscore.projection import Projection, angles_deg, pixel_of
+from glasscore.projection import Projection, angles_deg
 
 REVEAL_DEPTH_M = 0.3
 DIM_GHOST_RATIO = 0.45
@@ -296,7 +296,7 @@ def _images(beh: NDArray[np.float64], dist: NDArray[np.float64], normal: NDArray
     the range tolerance of a match there (``reflection_tol_m`` plus 1 %)."""
     mir = beh - 2.0 * dist[:, None] * normal
     az, el, rr = angles_deg(mir)
-    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)
+    row, col = proj.pixel_of(az, el)
     return row, col, rr, params.reflection_tol_m + 0.01 * rr
 
 

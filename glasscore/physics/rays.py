@@ -154,8 +154,8 @@ def _cos_incidence(proj: Projection, walls: list[Wall], pix_wall: NDArray[np.int
 def _angle_tables(proj: Projection, /) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                 NDArray[np.float64]]:
     """cos and sin of each column's centre azimuth, and cos of each row's elevation."""
-    el = np.radians(90.0 - (np.arange(proj.height) + 0.5) * proj.deg_per_row)
-    az = np.radians(-180.0 + (np.arange(proj.width) + 0.5) * proj.deg_per_px)
+    el = np.radians(proj.row_elevations_deg())
+    az = np.radians(proj.column_azimuths_deg())
     return np.cos(az), np.sin(az), np.cos(el)
 
 
@@ -174,8 +174,8 @@ def pixel_walls(proj: Projection, walls: list[Wall], /) -> NDArray[np.int16]:
     best_k = np.full((h, w), -1, dtype=np.int16)  # at most max_planes walls
     if not walls:
         return best_k.reshape(-1)
-    el = np.radians(90.0 - (np.arange(h) + 0.5) * proj.deg_per_row)
-    az = np.radians(-180.0 + (np.arange(w) + 0.5) * proj.deg_per_px)
+    el = np.radians(proj.row_elevations_deg())
+    az = np.radians(proj.column_azimuths_deg())
     cos_el, sin_el, cos_az, sin_az = np.cos(el), np.sin(el), np.cos(az), np.sin(az)
     tan_el = sin_el / cos_el
     best_t = np.full((h, w), np.inf)

@@ -101,6 +101,9 @@ class Detection:
     candidates: list[CandidateInfo]
     preset: str = ""
     deg_per_px_el: float | None = None
+    #: Where the image's columns start after azimuth -180, and its rows below +90.
+    az0_deg: float = 0.0
+    el0_deg: float = 0.0
     #: The detector that ran: ``contours`` (thesis), ``openings`` (physics) or ``facade``.
     method: str = "contours"
     #: No scanner (preset facade): ``scanner`` is a viewpoint in front of the windows and
@@ -191,6 +194,7 @@ def read_detection(out_dir: Path, /) -> Detection:
         image = doc["image"]
         deg = float(image["deg_per_px"])
         deg_el = float(image.get("deg_per_px_el", deg))
+        az0, el0 = float(image.get("az0_deg", 0.0)), float(image.get("el0_deg", 0.0))
         size = (int(image["width"]), int(image["height"]))
         windows = [
             WindowInfo(
@@ -238,6 +242,7 @@ def read_detection(out_dir: Path, /) -> Detection:
                      candidates=[] if scanner_free else candidates,
                      preset=str(doc.get("preset", "")),
                      deg_per_px_el=None if deg_el == deg else deg_el,
+                     az0_deg=az0, el0_deg=el0,
                      scanner_free=scanner_free, method=_method(doc))
 
 
@@ -459,24 +464,27 @@ def find_images(out_dir: Path, /) -> dict[str, Path]:
 # --- spherical pixel geometry (docs/output-contract.md) ------------------------------
 
 def pixel_to_direction(col: NDArray[np.float64], row: NDArray[np.float64], /, *,
-                       deg_per_px: float, deg_el: float | None = None) -> NDArray[np.float64]:
+                       deg_per_px: float, deg_el: float | None = None, az0_deg: float = 0.0,
+                       el0_deg: float = 0.0) -> NDArray[np.float64]:
     """Unit direction from the scanner through pixel centres ``(col, row)``.
 
-    ``azimuth = -180 + (col + 0.5) * deg``, ``elevation = 90 - (row + 0.5) * deg_el``
-    (``deg_el`` defaults to ``deg``).
+    ``azimuth = -180 + az0 + (col + 0.5) * deg``, ``elevation = 90 - el0 - (row + 0.5) *
+    deg_el`` (``deg_el`` defaults to ``deg``; the offsets are ``image.az0_deg`` and
+    ``image.el0_deg``, 0 when absent).
 
     Returns
     -------
     ndarray of shape (..., 3)
     """
-    az = np.radians(-180.0 + (np.asarray(col, dtype=np.float64) + 0.5) * deg_per_px)
-    el = np.radians(90.0 - (np.asarray(row, dtype=np.float64) + 0.5)
+    az = np.radians(-180.0 + az0_deg + (np.asarray(col, dtype=np.float64) + 0.5) * deg_per_px)
+    el = np.radians(90.0 - el0_deg - (np.asarray(row, dtype=np.float64) + 0.5)
                     * (deg_per_px if deg_el is None else deg_el))
     return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
 
 
 def points_to_pixel(points: NDArray[np.float64], /, *, scanner: NDArray[np.float64],
-                    deg_per_px: float, deg_el: float | None = None) -> NDArray[np.float64]:
+                    deg_per_px: float, deg_el: float | None = None, az0_deg: float = 0.0,
+                    el0_deg: float = 0.0) -> NDArray[np.float64]:
     """Continuous ``(col, row)`` of points, the inverse of :func:`pixel_to_direction`.
 
     Returns
@@ -485,7 +493,8 @@ def points_to_pixel(points: NDArray[np.float64], /, *, scanner: NDArray[np.float
     """
     az, el, _ = angles_deg(np.atleast_2d(np.asarray(points, dtype=np.float64)) - scanner)
     de = deg_per_px if deg_el is None else deg_el
-    return np.column_stack([(az + 180.0) / deg_per_px - 0.5, (90.0 - el) / de - 0.5])
+    return np.column_stack([(az + 180.0 - az0_deg) / deg_per_px - 0.5,
+                            (90.0 - el0_deg - el) / de - 0.5])
 
 
 def sample_polygon(corners: NDArray[np.float64], /, *, per_edge: int = 24) -> NDArray[np.float64]:

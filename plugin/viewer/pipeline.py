@@ -72,7 +72,9 @@ def truth_pixel_outlines(truth: list[TruthRegion], detection: Detection, /, *,
         _split_wrap(points_to_pixel(sample_polygon(r.corners, per_edge=per_edge),
                                     scanner=detection.scanner,
                                     deg_per_px=detection.deg_per_px,
-                                    deg_el=detection.deg_per_px_el), width)
+                                    deg_el=detection.deg_per_px_el,
+                                    az0_deg=detection.az0_deg,
+                                    el0_deg=detection.el0_deg), width)
         for r in truth
     ]
 

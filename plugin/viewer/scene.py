@@ -251,10 +251,12 @@ def _frustum_lines(detection: Detection, *, lengths: dict[int, float],
         length = lengths.get(cand.id, lengths.get(0, 10.0))
         far = scanner + length * pixel_to_direction(ring[:, 0], ring[:, 1],
                                                     deg_per_px=detection.deg_per_px,
-            deg_el=detection.deg_per_px_el)
+            deg_el=detection.deg_per_px_el, az0_deg=detection.az0_deg,
+            el0_deg=detection.el0_deg)
         corners = scanner + length * pixel_to_direction(box[:, 0], box[:, 1],
                                                         deg_per_px=detection.deg_per_px,
-            deg_el=detection.deg_per_px_el)
+            deg_el=detection.deg_per_px_el, az0_deg=detection.az0_deg,
+            el0_deg=detection.el0_deg)
         rays = np.stack([np.broadcast_to(scanner, corners.shape), corners], axis=1)
         rim = np.stack([far[:-1], far[1:]], axis=1)
         out[cand.id] = np.concatenate([rays, rim]).reshape(-1, 3)
@@ -491,7 +493,8 @@ def _scanner_view_targets(detection: Detection, *,
         rows = np.concatenate([box[:, 1], box[:, 1], box[:, 3], box[:, 3]])
         return detection.scanner - origin + 10.0 * pixel_to_direction(
             cols, rows, deg_per_px=detection.deg_per_px,
-            deg_el=detection.deg_per_px_el)
+            deg_el=detection.deg_per_px_el, az0_deg=detection.az0_deg,
+            el0_deg=detection.el0_deg)
     return np.array([[10.0, 0.0, 0.0]])
 
 

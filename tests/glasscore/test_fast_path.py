@@ -36,13 +36,15 @@ from tests.glasscore.synthetic import scan_hole_room
 
 def reference_project(points: np.ndarray, scanner: np.ndarray, /, *, deg_per_px: float,
                       progress: Any = None, intensity: Any = None,
-                      two_pass: bool = True, deg_el: float | None = None) -> Projection:
+                      two_pass: bool = True, deg_el: float | None = None,
+                      az0_deg: float = 0.0, el0_deg: float = 0.0) -> Projection:
     """The projection before the fast path: two chunked passes, plain numpy.
 
     It always computes the variance in two passes and keeps no mean intensity (the
     openings method then sums the intensities itself, the plain way)."""
-    assert deg_el is None  # the scans here are square-sampled
-    height, width = grid_shape(deg_per_px)
+    if deg_el == deg_per_px:
+        deg_el = None
+    height, width = grid_shape(deg_per_px, deg_el)
     n, npx = points.shape[0], height * width
     pixel = np.empty(n, dtype=np.int32)
     count = np.zeros(npx, dtype=np.int64)
@@ -51,7 +53,8 @@ def reference_project(points: np.ndarray, scanner: np.ndarray, /, *, deg_per_px:
         stop = min(start + projection.CHUNK, n)
         az, el, r = angles_deg(points[start:stop] - scanner)
         ok = np.isfinite(r) & (r > 0)
-        row, col = pixel_of(np.where(ok, az, 0.0), np.where(ok, el, 0.0), deg_per_px)
+        row, col = pixel_of(np.where(ok, az, 0.0), np.where(ok, el, 0.0), deg_per_px, deg_el,
+                            az0_deg, el0_deg)
         pix = np.where(ok, row * width + col, -1)
         pixel[start:stop] = pix
         count += np.bincount(pix[ok], minlength=npx)
@@ -70,7 +73,8 @@ def reference_project(points: np.ndarray, scanner: np.ndarray, /, *, deg_per_px:
     return Projection(deg_per_px=deg_per_px, height=height, width=width, pixel=pixel,
                       count=count.reshape(height, width).astype(np.int32),
                       mean=mean.reshape(height, width),
-                      variance=variance.reshape(height, width))
+                      variance=variance.reshape(height, width), deg_el=deg_el,
+                      az0_deg=az0_deg, el0_deg=el0_deg)
 
 
 def reference_regions(pixel: np.ndarray, boxes: list[tuple[int, int, int, int]], /, *,
@@ -154,7 +158,7 @@ def test_one_pass_projection_matches_reference(room, monkeypatch, chunk):
 def _reference_pixel_walls(proj: Projection, walls: list[Any]) -> np.ndarray:
     """First wall along each pixel's centre ray, one 3-D ray per pixel (the plain way)."""
     rows, cols = np.divmod(np.arange(proj.height * proj.width), proj.width)
-    dirs = projection.direction_of(cols + 0.5, rows + 0.5, proj.deg_per_px)
+    dirs = proj.direction_of(cols + 0.5, rows + 0.5)
     best_t = np.full(len(dirs), np.inf)
     best_k = np.full(len(dirs), -1)
     for k, w in enumerate(walls):
@@ -210,7 +214,8 @@ def test_first_surface_matches_masked_means(office):
     with np.errstate(invalid="ignore", divide="ignore"):
         want_r = np.bincount(proj.pixel[keep], weights=r[keep], minlength=npx) / n
         want_i = np.bincount(proj.pixel[keep], weights=inten[keep], minlength=npx) / n
-    for p in (proj, reference_project(pts, s, deg_per_px=proj.deg_per_px)):
+    for p in (proj, reference_project(pts, s, deg_per_px=proj.deg_per_px, deg_el=proj.deg_el,
+                                      az0_deg=proj.az0_deg, el0_deg=proj.el0_deg)):
         got_r, got_i = rays.first_surface(pts, s, p, cl, intensity=inten)
         assert got_i is not None
         assert np.array_equal(np.isnan(got_r), n == 0)
