@@ -25,7 +25,7 @@ from glasscore.geometry import Rectangle, weighted_median
 from glasscore.params import OpeningsParams
 from glasscore.physics.rays import Classes
 from glasscore.physics.walls import Wall
-from glasscore.projection import Projection, angles_deg, direction_of, pixel_of
+from glasscore.projection import Projection, angles_deg
 
 GIANT_OPENING_SHARE = 0.4
 MAX_MERGED_SHARE = 1.2
@@ -153,7 +153,7 @@ def _joined_across_seam(labels: NDArray[np.int32], n_lab: int, proj: Projection,
 def _pixel_dirs(proj: Projection, flat: NDArray[np.int64], du: float = 0.5,
                 dv: float = 0.5) -> NDArray[np.float64]:
     rows, cols = np.divmod(flat, proj.width)
-    return direction_of(cols + du, rows + dv, proj.deg_per_px, proj.deg_el)
+    return proj.direction_of(cols + du, rows + dv)
 
 
 def _opening_from_pixels(proj: Projection, wall: Wall, k: int,
@@ -240,7 +240,7 @@ def _sample_pixels(wall: Wall, proj: Projection, uu: NDArray[np.float64],
     pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
     pts[:, 2] = zz.reshape(-1)
     az, el, _ = angles_deg(pts)
-    row, col = pixel_of(az, el, proj.deg_per_px, proj.deg_el)  # rows clipped into the image
+    row, col = proj.pixel_of(az, el)  # rows clipped into the image
     return (row * proj.width + col).reshape(uu.shape)
 
 
@@ -301,9 +301,16 @@ def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
 #: The spacings a grid of separators is sought at (metres): a mullion pitch under
 #: 0.4 m is a frame's glazing bars, not panes a scan resolves.
 GRID_PITCH_RANGE_M = (0.4, 4.0)
-#: A pitch fits when the separators' phases at it agree this well (the comb's
-#: coherence, 1 when every separator is on the grid).
-GRID_MIN_COHERENCE = 0.8
+#: A pitch fits when lines of its comb (within ``GRID_TOL_SHARE`` of the pitch) hold at
+#: least ``GRID_MIN_SHARE`` of the separators, on at least two distinct lines, and at
+#: least ``GRID_MIN_TEETH`` of the comb's lines between the first and the last of those
+#: hold one.
+GRID_TOL_SHARE = 0.05
+GRID_MIN_SHARE = 0.75
+GRID_MIN_TEETH = 0.6
+#: Separators closer than this are one line (the pairs of pieces on either side of a
+#: mullion each report it).
+GRID_LINE_GAP_M = 0.1
 
 
 def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
@@ -311,34 +318,44 @@ def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
     or None (fewer than three separators, or no pitch that fits).
 
     ``seps`` holds one position per pair of pieces with a strip of wall between them, so
-    a mullion that parts several pairs counts several times, and a stray gap once. The
-    pitch is the longest at which their phases agree (``|mean exp(2 pi i x / p)|`` at
-    least ``GRID_MIN_COHERENCE``): a comb, which a stray separator weakens but does not
-    move, where the median of the steps between neighbours jumps with one separator
-    more or less (issue 16: 1.01 or 1.20 m on the hall's 1.95 m curtain wall). The
-    longest, since every whole fraction of the pitch fits too. Pitch and first position
-    are then fitted by least squares over the separators on the grid.
+    a mullion that parts several pairs counts several times, and a stray gap (an
+    occluder's shadow, a column) once or a few times. They are grouped into lines; the
+    pitch is the longest at which a comb's lines hold most of the separators with few
+    of its lines empty (see the constants), since every whole fraction of the pitch
+    fits too. A comb's coherence (``|mean exp(2 pi i x / p)|``), used before, fell
+    below its bar at the true pitch when one stray line was seen by five pairs, and a
+    half or third of the pitch then fitted by chance (issue 16: 0.98 m for a 1.96 m
+    curtain wall, 0.93 m for 2.72 m transoms, once the grid's bins started elsewhere).
+    Pitch and first position are then fitted by least squares over the lines on it.
     """
     xs = np.sort(np.asarray(seps, dtype=np.float64))
     if len(xs) < 3 or np.ptp(xs) < GRID_PITCH_RANGE_M[0]:
         return None
-    pitches = np.arange(GRID_PITCH_RANGE_M[0], GRID_PITCH_RANGE_M[1], 0.002)
-    phase = np.exp(2j * np.pi * (xs[None, :] - xs[0]) / pitches[:, None])
-    coherence = np.abs(phase.mean(axis=1))
-    fits = np.flatnonzero(coherence >= GRID_MIN_COHERENCE)
-    if len(fits) == 0:
-        return None
-    # the longest fitting pitch, at its local peak of coherence
-    k = int(fits[-1])
-    while k > 0 and coherence[k - 1] > coherence[k]:
-        k -= 1
-    step = float(pitches[k])
-    x0 = float(xs[0] + np.angle(phase[k].mean()) / (2 * np.pi) * step)
-    n = np.round((xs - x0) / step)
-    on = np.abs(xs - (x0 + n * step)) <= 0.25 * step
-    if np.ptp(n[on]) >= 1:
-        step, x0 = (float(v) for v in np.polyfit(n[on], xs[on], 1))
-    return x0, step
+    groups = np.split(xs, np.flatnonzero(np.diff(xs) > GRID_LINE_GAP_M) + 1)
+    pos = np.array([float(np.mean(g)) for g in groups])
+    weight = np.array([len(g) for g in groups], dtype=np.float64)
+    total = float(weight.sum())
+    pitches = np.arange(GRID_PITCH_RANGE_M[1], GRID_PITCH_RANGE_M[0], -0.002)
+    for p in pitches:
+        tol = GRID_TOL_SHARE * p
+        # each line as the comb's anchor: which lines lie on that comb
+        d = pos[None, :] - pos[:, None]
+        off = d - p * np.round(d / p)
+        on = np.abs(off) <= tol
+        held = on.astype(np.float64) @ weight
+        best = int(np.argmax(held))
+        if held[best] < GRID_MIN_SHARE * total:
+            continue
+        lines = np.flatnonzero(on[best])
+        if len(lines) < 2:
+            continue
+        n = np.round((pos[lines] - pos[best]) / p).astype(np.int64)
+        teeth = int(n.max() - n.min()) + 1
+        if len(np.unique(n)) < GRID_MIN_TEETH * teeth:
+            continue
+        step, x0 = (float(v) for v in np.polyfit(n, pos[lines], 1, w=np.sqrt(weight[lines])))
+        return x0, step
+    return None
 
 
 def _on_grid(x: float, grid: tuple[float, float] | None, *, tol: float) -> bool:
@@ -477,19 +494,24 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
             for side in (0, 1):
                 i = 2 * axis + side
                 edge = box[i]
+                # the next line outwards, however close: an edge a little short of a
+                # line moves to it only a little, so no size of the shortfall is a
+                # cut-off where the edge jumps (0.05 m once was: a 0.6 mm move of the
+                # scanner moved a hall pane's edge by 5 cm)
                 k = np.floor((edge - x0) / step) + (1 if side else 0)
                 line = x0 + k * step
-                if side == 0 and line > edge - 0.05:
-                    line -= step
-                if side == 1 and line < edge + 0.05:
-                    line += step
                 gap = abs(line - edge)
-                if not 0.05 <= gap <= max(params.bridge_m, GRID_COMPLETE_SHARE * step):
+                if not 0.0 < gap <= max(params.bridge_m, GRID_COMPLETE_SHARE * step):
                     continue
                 strip = list(box)
                 strip[2 * axis], strip[2 * axis + 1] = sorted((edge, line))
                 if any(_overlap(strip, other.box) for other in panes if other is not op):
                     continue  # the strip holds another pane's piece: not this pane's
+                if gap <= pixel_size(op, axis):
+                    # within a pixel of the line: the pixels cannot tell where between
+                    # the two the pane ends, and the separator is there
+                    box[i] = float(line)
+                    continue
                 occluded, _ = box_classes(wall, proj, cls_img,
                                           (strip[0], strip[1], strip[2], strip[3]))
                 if occluded >= 0.6:
@@ -535,8 +557,12 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     opening is not a through pixel, so narrow windows come out a pixel or two short.
     ``rel`` (K, 3) are the points, relative to the scanner, around the box (its pixels
     and one or two pixels beyond). Each point's ray is cut with the wall's plane; points
-    more than ``FACE_DEPTH_M`` behind the face belong to the opening, those within it
-    of the face to the wall; points further in front (occluders) say nothing. Outwards
+    more than ``FACE_DEPTH_M`` behind the face belong to the opening, those from
+    ``FACE_DEPTH_M`` behind to ``FRAME_FRONT_M`` in front of it to the wall or its frame
+    (a curtain wall's transom stands up to 0.2 m before the glass, whose plane is the
+    wall's: counted as saying nothing, it let a hall pane's edge step over the transom
+    onto the next pane, or not, as one return fell 2 mm either side of the face's
+    depth); points further in front (occluders) say nothing. Outwards
     from each edge, in strips a third of a pixel's ``footprint_m`` (along u, along z)
     wide, the edge moves to the outer side of each strip where the opening's points are
     the majority, up to the first strip where the wall's are, and at most two pixels.
@@ -546,7 +572,7 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     """
     _, u, z, depth = _cut_with_wall(wall, rel)
     deep = depth > FACE_DEPTH_M
-    face = (depth <= FACE_DEPTH_M) & (depth >= -FACE_DEPTH_M)
+    face = (depth <= FACE_DEPTH_M) & (depth >= -FRAME_FRONT_M)
     box = list(op.box)
     for side in range(4):
         strip = footprint_m[0 if side < 2 else 1] / 3.0
@@ -625,7 +651,7 @@ def split_at_frames(op: Opening, wall: Wall, proj: Projection, rel: NDArray[np.f
     if len(boxes) == 1:
         return [op]
     rows, cols = np.divmod(op.pixels, proj.width)
-    d = direction_of(cols + 0.5, rows + 0.5, proj.deg_per_px, proj.deg_el)
+    d = proj.direction_of(cols + 0.5, rows + 0.5)
     hit = d * (wall.c / (d @ wall.normal))[:, None]
     pu, pz = hit @ wall.u_axis, hit[:, 2]
     parts = []
