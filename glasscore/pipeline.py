@@ -72,11 +72,15 @@ def project_for(points: NDArray[np.float64], scanner: NDArray[np.float64], param
     with the per-bin mean intensity (its reflection test compares ghosts with it)."""
     deg = params.projection.deg_per_px
     deg_el: float | None = None
+    az0 = el0 = 0.0
     if params.projection.auto_resolution:
         if (params.pipeline.method is Method.OPENINGS
                 and params.projection.separate_row_step):
-            deg, deg_el = auto_grid(points, scanner,
-                                    points_per_px=params.projection.auto_points_per_px)
+            deg, deg_el, az0, el0 = auto_grid(
+                points, scanner, points_per_px=params.projection.auto_points_per_px)
+            if az0 or el0:
+                log.info("the scan's rays lie on a raster: bins start %.4f deg after "
+                         "azimuth -180 and %.4f deg below elevation 90", az0, el0)
         else:
             deg = auto_deg_per_px(points, scanner,
                                   points_per_px=params.projection.auto_points_per_px)
@@ -85,10 +89,11 @@ def project_for(points: NDArray[np.float64], scanner: NDArray[np.float64], param
             deg_el = None
         else:
             log.info("scan sampling gives a grid of %.3f deg along azimuth, %.3f deg "
-                     "along elevation (rings)", deg, deg_el)
+                     "along elevation", deg, deg_el)
     if params.pipeline.method is Method.OPENINGS:
         return project(points, scanner, deg_per_px=deg, progress=progress,
-                       intensity=intensity, two_pass=False, deg_el=deg_el)
+                       intensity=intensity, two_pass=False, deg_el=deg_el,
+                       az0_deg=az0, el0_deg=el0)
     return project(points, scanner, deg_per_px=deg, progress=progress)
 
 
@@ -311,5 +316,6 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
         scanner=s, deg_per_px=proj.deg_per_px, image_shape=(proj.height, proj.width),
         candidates=candidates, windows=windows, window_id=window_id,
         candidate_id=candidate_id, score=score, images=images, timings_s=prog.timings,
-        n_points=n, ghost=ghost, deg_el=proj.deg_el,
+        n_points=n, ghost=ghost, deg_el=proj.deg_el, az0_deg=proj.az0_deg,
+        el0_deg=proj.el0_deg,
         tests_not_run=() if intensity is not None else ("ghost_intensity",))

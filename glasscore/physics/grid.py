@@ -1,12 +1,27 @@
 """Grid stage of the ``physics`` method: the scan's own angular step, and the bin size.
 
 Input: the points (N, 3) in the scan's frame and the scanner position (3,). Output: the
-angular step between neighbouring rays, in degrees, and the bin size (degrees per pixel)
-that puts about a chosen number of rays into each bin of the projection
+angular step between neighbouring rays, in degrees, and the grid (bin sizes and where
+the bins start) that puts about a chosen number of rays into each bin of the projection
 (:func:`glasscore.projection.project`). Used when ``projection.auto_resolution`` is set.
+
+A terrestrial scanner steps its mirror and its head in equal angular increments (Lichti
+and Jamtsho 2006, "Angular resolution of terrestrial laser scanners", Photogramm. Rec.
+21(114)), so seen from its position the points' elevations, and often their azimuths,
+fall on a comb ``phase + j * step``. Where they do, the bins are whole multiples of
+a quarter of that step and their edges keep at least an eighth of a step clear of every
+ray (:func:`scanner_raster`, :func:`_aligned`): each bin holds the same rays, and a ray
+moves to another bin only when its direction changes by that much. A bin size from a ladder of round values cuts through the rays somewhere
+whatever its size, and a scanner position moved by 1 mm then moves rays across bin
+edges there; a bin size from an estimate that jitters jumps between rungs (both were
+seen, issue 16). Scans without such a comb (spinning lidars with uneven rings, moving
+platforms, merged or resampled clouds) keep the ladder.
 """
 
 from __future__ import annotations
+
+from fractions import Fraction
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,22 +96,72 @@ ROW_GROWTH = 1.08
 MAX_ROW_FACTOR = 4.0
 
 
-def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
-              points_per_px: float) -> tuple[float, float]:
-    """Bin sizes (azimuth, elevation), degrees, with about ``points_per_px`` rays a bin.
+#: A bin is a whole number of quarters of the raster's step across (a quarter-step
+#: pattern repeats every 4 bins, so no ray comes closer than an eighth of a step to a
+#: bin's edge).
+RASTER_QUARTERS = 4
+#: The direction count (:func:`estimate_step_deg`) takes the several returns of one ray
+#: (glass, then what lies behind) as several directions once the file's rounding has
+#: moved them apart, and runs 12-15 % low on simulated stations (0.213-0.215 degrees on
+#: 0.25 degree rasters, 0.17-0.19 on 0.2, 0.256 on 0.3), so the ladder's bins, on which
+#: the detector was tuned and measured, were ``sqrt(points_per_px)`` times 0.87 of a
+#: raster step across: 1.75 steps for 4 points a bin.
+RASTER_STEP_SHARE = 0.875
 
-    A TLS samples a regular grid: square bins of :func:`auto_deg_per_px` fit it, and are
-    returned for both steps. A spinning lidar's rings lie further apart than its steps
-    along a ring, and unevenly: square bins of that size leave whole rows empty between
-    rings, which would read as rays that went through every wall. Where rows are empty
-    between full rows (isolated gaps, not the sky's band above a building), the
-    elevation step grows until no such gap is left, and the azimuth step shrinks to keep
-    about the same rays per bin.
+
+def raster_ratio(points_per_px: float, /) -> Fraction:
+    """A bin's size in raster steps, along each axis: ``sqrt(points_per_px) *
+    RASTER_STEP_SHARE`` to the nearest quarter (at least one)."""
+    q = RASTER_QUARTERS
+    n = max(q, round(float(np.sqrt(points_per_px)) * RASTER_STEP_SHARE * q))
+    return Fraction(n, q)
+
+
+def _aligned(comb: Comb, ratio: Fraction, /) -> tuple[float, float]:
+    """Bin size and start (degrees) of bins ``ratio`` steps of ``comb`` across: with
+    ``ratio = p / q`` in lowest terms the rays sit at ``1 / q`` steps from each other
+    modulo the bins, and an edge half of that before a ray keeps every ray at least
+    ``step / 2q`` from an edge."""
+    return (float(ratio) * comb.step_deg,
+            comb.phase_deg - comb.step_deg / (2.0 * ratio.denominator))
+
+
+class Grid(NamedTuple):
+    """Bin sizes and where the bins start, degrees (:class:`~glasscore.projection.Projection`)."""
+
+    deg_az: float
+    deg_el: float
+    az0_deg: float = 0.0
+    el0_deg: float = 0.0
+
+
+def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
+              points_per_px: float) -> Grid:
+    """The grid with about ``points_per_px`` rays a bin.
+
+    Where the scanner's rays lie on a raster (:func:`scanner_raster`), a bin is
+    :func:`raster_ratio` of its steps across, and its edges keep clear of the rays
+    (:func:`_aligned`). Otherwise, square bins of :func:`auto_deg_per_px`:
+    a TLS samples a regular grid, which they fit. A spinning lidar's rings lie further
+    apart than its steps along a ring, and unevenly: square bins of that size leave
+    whole rows empty between rings, which would read as rays that went through every
+    wall. Where rows are empty between full rows (isolated gaps, not the sky's band
+    above a building), the elevation step grows until no such gap is left, and the
+    azimuth step shrinks to keep about the same rays per bin.
     """
     step_deg, el = _step_and_elevations(points, scanner)
+    raster = scanner_raster(points, scanner, guess_deg=step_deg)
+    if raster is not None:
+        ratio = raster_ratio(points_per_px)
+        el_comb, az_comb = raster
+        deg_el, el0 = _aligned(el_comb, ratio)
+        deg_az, az0 = _aligned(az_comb, ratio)
+        if abs(deg_el / deg_az - 1.0) < SAME_STEP:
+            deg_el = deg_az = float(np.sqrt(deg_az * deg_el))  # a square raster
+        return Grid(deg_az, deg_el, az0, el0)
     square = _snapped(step_deg, points_per_px)
     if len(el) < 1000:
-        return square, square
+        return Grid(square, square)
     step = square
     while step <= MAX_ROW_FACTOR * square:
         rows = np.bincount(np.floor((90.0 - el) / step).astype(np.int64))
@@ -106,5 +171,132 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
             break
         step *= ROW_GROWTH
     if step == square:
-        return square, square
-    return float(max(square * square / step, 0.02)), float(min(step, 3.0 * MAX_ROW_FACTOR))
+        return Grid(square, square)
+    return Grid(float(max(square * square / step, 0.02)), float(min(step, 3.0 * MAX_ROW_FACTOR)))
+
+
+#: Points the combs are taken over.
+RASTER_SAMPLE = 200_000
+#: Histogram bins per expected step, and zero padding of its FFT.
+RASTER_BINS_PER_STEP = 20
+RASTER_PAD = 4
+#: Steps sought, as multiples of the direction-count estimate (a comb of step ``s`` is
+#: also one of ``s / 2``, ``s / 3``, ...: the longest step with a strong comb is the
+#: scanner's), and the bounds in degrees.
+RASTER_STEP_RANGE = (0.5, 4.0)
+RASTER_STEP_DEG = (0.005, 10.0)
+#: A comb is the scanner's raster when its coherence (``|mean exp(2 pi i x / step)|``,
+#: 1 for rays exactly on it) is at least this: for rays that scatter about the comb
+#: with a normal spread ``sigma``, coherence is ``exp(-2 pi^2 sigma^2 / step^2)``, and
+#: 0.7 is ``sigma = 0.134 step``, rays too scattered for the comb to be a raster.
+#: The simulated stations have 0.97-0.99 in elevation and 0.95-0.98 in azimuth
+#: (``sigma`` 0.02-0.05 step: the eighth of a step between a ray and a bin edge is
+#: 2.4-5.5 ``sigma``). The
+#: shared real room scans have 0.999 in elevation but 0.48-0.59 in azimuth, where
+#: their 315 columns stand 0.78-1.55 degrees apart: they keep the ladder (on bins of
+#: 1.70 degrees, 1.75 of their rows, and columns from azimuth -180, one lost its
+#: window's kind and the wall search moved with a 1 mm move of the scanner).
+RASTER_MIN_COHERENCE = 0.7
+#: Of the local peaks, the lowest frequency within this share of the strongest.
+RASTER_PEAK_SHARE = 0.8
+
+
+#: Steps this close (relative) are one: the combs measure a step to about 1e-6 of
+#: itself, and a square raster then keeps square bins (no ``deg_per_px_el``).
+SAME_STEP = 2e-5
+
+
+class Comb(NamedTuple):
+    """Rays at ``phase_deg + j * step_deg`` along one axis, measured from the image's
+    origin (azimuth + 180, or 90 - elevation); ``phase_deg`` in ``[0, step_deg)``."""
+
+    step_deg: float
+    phase_deg: float
+    coherence: float
+
+
+def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
+                   guess_deg: float) -> tuple[Comb, Comb] | None:
+    """The combs of the rays' elevations and azimuths seen from ``scanner``, or None
+    where either has none (see the module docstring). ``guess_deg`` is the
+    direction-count step (:func:`estimate_step_deg`).
+
+    Each comb is the lowest-frequency strong peak of the spectrum of a histogram of the
+    angles (``RASTER_BINS_PER_STEP`` bins a step, its slow envelope removed), refined
+    by evaluating the comb's sum at frequencies around the peak; the phase is that
+    sum's angle. A random sample of ``RASTER_SAMPLE`` points is used (a fixed seed).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if len(pts) > RASTER_SAMPLE:
+        # a random sample: every k-th point of a scan stored row by row can take every
+        # other column, and the comb then has twice the scanner's step
+        pick = np.sort(np.random.default_rng(0).integers(0, len(pts), RASTER_SAMPLE))
+        pts = pts[pick]
+    rel = pts - np.asarray(scanner, dtype=np.float64)
+    rel = rel[np.isfinite(rel).all(axis=1)]
+    horiz = np.hypot(rel[:, 0], rel[:, 1])
+    keep = (horiz > 0) | (rel[:, 2] != 0)
+    rel, horiz = rel[keep], horiz[keep]
+    if len(rel) < 1000 or not np.isfinite(guess_deg) or guess_deg <= 0:
+        return None
+    x_el = 90.0 - np.degrees(np.arctan2(rel[:, 2], horiz))
+    el = _comb(x_el, guess_deg)
+    if el is None:
+        return None
+    x_az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) + 180.0
+    # columns converge at the poles, where their azimuths say little
+    az = _comb(x_az[np.abs(x_el - 90.0) < 60.0], guess_deg)
+    return None if az is None else (el, az)
+
+
+def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
+    """The comb of the positions ``x_deg`` (all >= 0), or None (see :func:`scanner_raster`)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    if len(x_deg) < 1000:
+        return None
+    lo_s = max(RASTER_STEP_RANGE[0] * guess_deg, RASTER_STEP_DEG[0])
+    hi_s = min(RASTER_STEP_RANGE[1] * guess_deg, RASTER_STEP_DEG[1])
+    bin_deg = lo_s / RASTER_BINS_PER_STEP
+    idx = np.floor(x_deg / bin_deg).astype(np.int64)
+    idx = np.clip(idx, 0, None)
+    hist = np.bincount(idx).astype(np.float64)
+    if len(hist) > 2_000_000:
+        return None
+    # the spread of the angles themselves is no comb
+    hist -= gaussian_filter1d(hist, 2.0 * hi_s / bin_deg, mode="constant")
+    nfft = 1 << int(np.ceil(np.log2(len(hist) * RASTER_PAD)))
+    f = np.fft.rfftfreq(nfft, d=bin_deg)
+    sel = np.flatnonzero((f >= 1.0 / hi_s) & (f <= 1.0 / lo_s))
+    if len(sel) < 3:
+        return None
+    amp = np.abs(np.fft.rfft(hist, nfft)[sel]) / len(x_deg)
+    peaks = np.flatnonzero((amp[1:-1] >= amp[:-2]) & (amp[1:-1] >= amp[2:])) + 1
+    if len(peaks) == 0:
+        return None
+    strong = peaks[amp[peaks] >= RASTER_PEAK_SHARE * amp[peaks].max()]
+    f0 = float(f[sel[strong[0]]])
+    # refine: the comb's sum over the histogram at frequencies around the peak
+    centres = (np.arange(len(hist)) + 0.5) * bin_deg
+    df = float(f[1] - f[0])
+    # the phase is taken near the data: a step measured 1e-5 off moves the phase
+    # extrapolated to the origin (90 degrees away, for elevations) by a tenth of a step
+    # on a 0.036 degree raster
+    ref = 10.0 * round(float(np.mean(x_deg)) / 10.0)
+    centres -= ref
+
+    def comb_sum(freq: float) -> complex:
+        return complex(np.exp(-2j * np.pi * freq * centres) @ hist)
+
+    for span in (1.5 * df, 0.1 * df):
+        trial = f0 + np.linspace(-span, span, 31)
+        f0 = float(trial[int(np.argmax([abs(comb_sum(t)) for t in trial]))])
+    total = comb_sum(f0)
+    coherence = abs(total) / len(x_deg)
+    if coherence < RASTER_MIN_COHERENCE:
+        return None
+    step = 1.0 / f0
+    phase = float((ref - np.angle(total) / (2.0 * np.pi) * step) % step)
+    return Comb(step_deg=step, phase_deg=phase, coherence=float(coherence))
+
+

@@ -71,8 +71,9 @@ def _ring_directions(elevations_deg, az_step_deg):
 
 def test_auto_grid_keeps_square_bins_for_a_regular_scan():
     d = _ring_directions(np.arange(-40.0, 60.0, 0.2), 0.2)  # a TLS: rows as far as columns
-    deg_az, deg_el = auto_grid(d * 5.0, np.zeros(3), points_per_px=4.0)
-    assert deg_az == deg_el == pytest.approx(0.4, rel=0.1)
+    grid = auto_grid(d * 5.0, np.zeros(3), points_per_px=4.0)
+    # On the scanner's raster a bin is 7/4 of its 0.2-degree step (grid.raster_ratio).
+    assert grid.deg_az == grid.deg_el == pytest.approx(0.35, rel=0.01)
 
 
 def test_auto_grid_leaves_no_empty_row_between_rings():
@@ -81,7 +82,8 @@ def test_auto_grid_leaves_no_empty_row_between_rings():
     upper = np.cumsum(gaps) - gaps[0] / 2
     rings = np.concatenate([upper, -upper])
     pts = _ring_directions(rings, 0.4) * 6.0
-    deg_az, deg_el = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    deg_az, deg_el, az0, el0 = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    assert az0 == el0 == 0.0  # uneven rings: no raster, the ladder's grid
     assert deg_el > deg_az
     proj = project(pts, np.zeros(3), deg_per_px=deg_az, deg_el=deg_el, two_pass=False)
     per_row = proj.count.sum(axis=1)

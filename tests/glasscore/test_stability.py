@@ -21,15 +21,19 @@ from glasscore.io import read_sidecar_scanner
 from glasscore.physics.grid import snap_to_ladder
 from glasscore.physics.walls import _PairPool
 
-SAMPLE = Path(__file__).parents[2] / "sample_data" / "office" / "office.laz"
+SAMPLES = Path(__file__).parents[2] / "sample_data"
 CENTRE_TOL_M = 0.01
 MIN_SAME_LABEL = 0.999
 
 
-@pytest.fixture(scope="module")
-def office() -> tuple[glasscore.Scan, np.ndarray, glasscore.DetectionResult]:
-    scan = glasscore.read_scan(SAMPLE)
-    scanner = np.asarray(read_sidecar_scanner(SAMPLE), dtype=np.float64)
+@pytest.fixture(scope="module", params=["office", "corridor"])
+def office(request) -> tuple[glasscore.Scan, np.ndarray, glasscore.DetectionResult]:
+    """A bundled sample, its scanner and its detection. The corridor's windows moved by
+    up to 1.5 cm under a 1 mm move of the scanner before the grid was fitted to the
+    scanner's raster (physics/grid.py); the hall's still move (docs/results.md)."""
+    sample = SAMPLES / request.param / f"{request.param}.laz"
+    scan = glasscore.read_scan(sample)
+    scanner = np.asarray(read_sidecar_scanner(sample), dtype=np.float64)
     base = glasscore.detect(scan.points, scanner=scanner, intensity=scan.intensity)
     assert len(base.windows) >= 3  # the sample's windows, or the test proves nothing
     return scan, scanner, base
@@ -63,7 +67,11 @@ def test_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(office, shif
 
 def test_float32_sensor_position_gives_the_same_windows(office):
     scan, scanner, base = office
-    as_sensor = scanner.astype(np.float32).astype(np.float64)
+    # relative to the cloud's Global Shift, as CloudCompare holds it: national-grid
+    # coordinates in float32 would be a move of several millimetres, not a rounding
+    shift = np.floor(scan.points.min(axis=0))
+    as_sensor = (scanner - shift).astype(np.float32).astype(np.float64) + shift
+    assert not np.array_equal(as_sensor, scanner)
     _assert_same(base, glasscore.detect(scan.points, scanner=as_sensor,
                                         intensity=scan.intensity))
 

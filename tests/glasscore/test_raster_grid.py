@@ -1,0 +1,118 @@
+"""The grid fitted to a scanner's own raster (issue 16, stable results).
+
+A terrestrial scanner's rays lie on a comb in elevation and in azimuth. Bins that are
+whole multiples of its steps, with their edges midway between rays, hold the same rays
+whatever the scanner position within a few millimetres; bins from a ladder of round
+sizes cut through the rays somewhere, and a 1 mm move then moves rays between bins.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from glasscore.physics.grid import auto_grid, estimate_step_deg, scanner_raster
+from glasscore.projection import project
+
+
+def _raster(step_az: float, step_el: float, phase_az: float, phase_el: float, *,
+            el_lo: float = -50.0, el_hi: float = 70.0, seed: int = 0,
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """A TLS raster seen from the origin: ray (i, j) at azimuth ``-180 + phase_az + j *
+    step_az`` and elevation ``90 - phase_el - i * step_el``, ranges 2-12 m."""
+    az = -180.0 + phase_az + np.arange(0.0, 360.0 - phase_az, step_az)
+    x_el = phase_el + np.arange(0.0, 180.0, step_el)
+    el = 90.0 - x_el
+    el = el[(el > el_lo) & (el < el_hi)]
+    A, E = np.meshgrid(np.radians(az), np.radians(el))
+    d = np.column_stack([(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(),
+                         np.sin(E).ravel()])
+    r = np.random.default_rng(seed).uniform(2.0, 12.0, len(d))
+    return d * r[:, None], r
+
+
+@pytest.mark.parametrize(("step_az", "step_el", "phase_az", "phase_el", "band"),
+                         [(0.25, 0.25, 0.125, 0.125, 60.0), (0.3, 0.2, 0.07, 0.16, 60.0),
+                          (0.036, 0.036, 0.011, 0.029, 4.0)])
+def test_the_raster_is_measured(step_az, step_el, phase_az, phase_el, band):
+    pts, _ = _raster(step_az, step_el, phase_az, phase_el, el_lo=-band, el_hi=band)
+    found = scanner_raster(pts, np.zeros(3), guess_deg=estimate_step_deg(pts, np.zeros(3)))
+    assert found is not None
+    el, az = found
+    assert el.step_deg == pytest.approx(step_el, rel=1e-4)
+    assert az.step_deg == pytest.approx(step_az, rel=1e-4)
+    # every ray on the measured comb, to a small part of a step
+    x_az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0])) + 180.0
+    x_el = 90.0 - np.degrees(np.arctan2(pts[:, 2], np.hypot(pts[:, 0], pts[:, 1])))
+    for comb, x in ((el, x_el), (az, x_az)):
+        off = ((x - comb.phase_deg) / comb.step_deg + 0.5) % 1.0 - 0.5
+        assert np.abs(off).max() < 0.02
+    assert el.coherence > 0.9 and az.coherence > 0.9
+
+
+def test_bins_keep_their_edges_clear_of_the_rays():
+    pts, _ = _raster(0.3, 0.2, 0.07, 0.16)
+    grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    # 4 points a bin asked for: 1.75 steps across (raster_ratio)
+    assert grid.deg_az == pytest.approx(0.525, rel=1e-4)
+    assert grid.deg_el == pytest.approx(0.35, rel=1e-4)
+    az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    el = np.degrees(np.arctan2(pts[:, 2], np.hypot(pts[:, 0], pts[:, 1])))
+    # where each ray sits inside its bin, in bins: 7 rays in 4 bins, no ray nearer an
+    # edge than an eighth of a step (1/14 of a bin)
+    u = ((az + 180.0 - grid.az0_deg) / grid.deg_az) % 1.0
+    v = ((90.0 - grid.el0_deg - el) / grid.deg_el) % 1.0
+    for f in (u, v):
+        assert np.minimum(f, 1.0 - f).min() > 1.0 / 14.0 - 0.005
+        # and the rays sit at the 7 positions of a 7-in-4 pattern
+        assert len(np.unique(np.round(f * 14.0))) == 7
+
+
+def test_a_millimetre_moves_no_ray_to_another_bin():
+    """The point of the fitted grid: with the scanner moved by under 1 mm, every point
+    2.5 m or more away (also horizontally) stays in its bin: it turns by at most 0.02
+    degrees, and an eighth of a step is 0.031. The ladder's grid (0.436 degrees for
+    this 0.25 degree raster) moves some."""
+    pts, _ = _raster(0.25, 0.25, 0.125, 0.125, seed=2)
+    grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    moved_by = np.array([0.0006, -0.0005, 0.0004])
+    a = project(pts, np.zeros(3), deg_per_px=grid.deg_az, deg_el=grid.deg_el,
+                az0_deg=grid.az0_deg, el0_deg=grid.el0_deg, two_pass=False)
+    b = project(pts, moved_by, deg_per_px=grid.deg_az, deg_el=grid.deg_el,
+                az0_deg=grid.az0_deg, el0_deg=grid.el0_deg, two_pass=False)
+    far = np.hypot(pts[:, 0], pts[:, 1]) >= 2.5
+    assert far.mean() > 0.5
+    assert np.array_equal(a.pixel[far], b.pixel[far])
+    ladder_a = project(pts, np.zeros(3), deg_per_px=0.4362030930661031, two_pass=False)
+    ladder_b = project(pts, moved_by, deg_per_px=0.4362030930661031, two_pass=False)
+    assert not np.array_equal(ladder_a.pixel[far], ladder_b.pixel[far])
+
+
+def test_pixel_centres_and_bins_agree_with_an_offset():
+    pts, _ = _raster(0.3, 0.2, 0.07, 0.16)
+    grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    proj = project(pts, np.zeros(3), deg_per_px=grid.deg_az, deg_el=grid.deg_el,
+                   az0_deg=grid.az0_deg, el0_deg=grid.el0_deg, two_pass=False)
+    rows, cols = np.divmod(proj.pixel.astype(np.int64), proj.width)
+    centre = proj.direction_of(cols + 0.5, rows + 0.5)
+    az, el = np.degrees(np.arctan2(centre[:, 1], centre[:, 0])), np.degrees(np.arcsin(centre[:, 2]))
+    back_r, back_c = proj.pixel_of(az, el)
+    assert np.array_equal(back_r, rows) and np.array_equal(back_c, cols)
+    assert np.allclose(proj.row_elevations_deg()[rows], el)
+
+
+def test_no_raster_for_uneven_rings_or_scattered_directions():
+    rng = np.random.default_rng(4)
+    scattered = rng.normal(size=(50_000, 3)) * [5.0, 5.0, 2.0]
+    assert scanner_raster(scattered, np.zeros(3),
+                          guess_deg=estimate_step_deg(scattered, np.zeros(3))) is None
+    # 32 rings 1.5-3 degrees apart, uneven, 0.4 degrees along each ring
+    gaps = np.linspace(3.0, 1.5, 16)
+    upper = np.cumsum(gaps) - gaps[0] / 2
+    rings = np.concatenate([upper, -upper])
+    az = np.radians(np.arange(-180.0, 180.0, 0.4))
+    A, E = np.meshgrid(az, np.radians(rings))
+    ring_pts = 6.0 * np.column_stack([(np.cos(E) * np.cos(A)).ravel(),
+                                      (np.cos(E) * np.sin(A)).ravel(), np.sin(E).ravel()])
+    assert scanner_raster(ring_pts, np.zeros(3),
+                          guess_deg=estimate_step_deg(ring_pts, np.zeros(3))) is None
