@@ -463,6 +463,15 @@ def _overlap(a: list[float] | tuple[float, ...], b: tuple[float, float, float, f
 GRID_COMPLETE_SHARE = 0.75
 
 
+#: A strip between a pane's edge and its grid line is the shadow of something in front
+#: (a column, the mullion's own depth) where at least this share of it is occluded. On
+#: the hall sample the strips in a mullion's shadow are 0.37-0.80 occluded, the rest of
+#: them mostly the mullion's face, and the strips over opaque wall 0.00-0.16: 0.6, the bar
+#: before, lay inside the first group, and a 0.53 mm move of the scanner took one strip
+#: from 0.556 to 0.63 (a pane's edge moved 15 cm), another from 0.494 to 0.605.
+GRID_OCCLUDED_SHARE = 0.3
+
+
 def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                        cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
                        *, params: OpeningsParams) -> list[Opening]:
@@ -514,7 +523,7 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                     continue
                 occluded, _ = box_classes(wall, proj, cls_img,
                                           (strip[0], strip[1], strip[2], strip[3]))
-                if occluded >= 0.6:
+                if occluded >= GRID_OCCLUDED_SHARE:
                     box[i] = float(line)
         lo_u, hi_u = max(box[0], wall.u_range[0]), min(box[1], wall.u_range[1])
         lo_z, hi_z = max(box[2], wall.z_range[0]), min(box[3], wall.z_range[1])
@@ -549,6 +558,16 @@ def _cut_with_wall(wall: Wall, rel: NDArray[np.float64], /,
     return ok, cross @ wall.u_axis, cross[:, 2], wall.c - dot[ok]
 
 
+#: Strips per pixel in which :func:`refine_box` walks an edge out. On the scanner's
+#: raster a bin is 7/4 of a step across (:func:`glasscore.physics.grid.raster_ratio`)
+#: and starts an eighth of a step before a ray, so strips of a quarter step from the
+#: bin's edge have each column of rays in their middle. Thirds of a pixel cut through
+#: the columns: on the hall sample a ray that lay on a strip's boundary put a pane's
+#: edge one strip (8 cm) further out, or not, under a 0.5 mm move of the scanner. On
+#: other grids the strips are only finer.
+REFINE_STRIPS_PER_PIXEL = 7
+
+
 def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
                *, footprint_m: tuple[float, float]) -> Opening:
     """The opening's box with each edge moved to where the points say it is.
@@ -562,10 +581,11 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     (a curtain wall's transom stands up to 0.2 m before the glass, whose plane is the
     wall's: counted as saying nothing, it let a hall pane's edge step over the transom
     onto the next pane, or not, as one return fell 2 mm either side of the face's
-    depth); points further in front (occluders) say nothing. Outwards
-    from each edge, in strips a third of a pixel's ``footprint_m`` (along u, along z)
-    wide, the edge moves to the outer side of each strip where the opening's points are
-    the majority, up to the first strip where the wall's are, and at most two pixels.
+    depth); points further in front (occluders) say nothing. Outwards from each edge,
+    in strips ``1 / REFINE_STRIPS_PER_PIXEL`` of a pixel's ``footprint_m`` (along u,
+    along z) wide, the edge moves to the outer side of each strip where the opening's
+    points are the majority, up to the first strip where the wall's are, and at most two
+    pixels.
     Strips with no point are passed over. Edges only move outwards: a pane that returns
     points close to the wall's face (a flush pane) looks like wall here, so the points
     cannot show that the pixel box is too large.
@@ -575,7 +595,7 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     face = (depth <= FACE_DEPTH_M) & (depth >= -FRAME_FRONT_M)
     box = list(op.box)
     for side in range(4):
-        strip = footprint_m[0 if side < 2 else 1] / 3.0
+        strip = footprint_m[0 if side < 2 else 1] / REFINE_STRIPS_PER_PIXEL
         along, other = (u, z) if side < 2 else (z, u)
         lo_o, hi_o = (box[2], box[3]) if side < 2 else (box[0], box[1])
         pad = 0.1 * (hi_o - lo_o)
@@ -583,7 +603,7 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
         sign = -1.0 if side % 2 == 0 else 1.0  # outwards: -u, +u, -z, +z
         edge = box[side]
         pos = sign * (along - edge)  # > 0 outside the box
-        for k in range(6):  # strips out to two pixels beyond the edge
+        for k in range(2 * REFINE_STRIPS_PER_PIXEL):  # out to two pixels beyond the edge
             in_strip = across & (pos >= k * strip) & (pos < (k + 1) * strip)
             n_deep = int(np.count_nonzero(in_strip & deep))
             n_face = int(np.count_nonzero(in_strip & face))
