@@ -11,11 +11,12 @@ and Jamtsho 2006, "Angular resolution of terrestrial laser scanners", Photogramm
 fall on a comb ``phase + j * step``. Where they do, the bins are whole multiples of
 a quarter of that step and their edges keep at least an eighth of a step clear of every
 ray (:func:`scanner_raster`, :func:`_aligned`): each bin holds the same rays, and a ray
-moves to another bin only when its direction changes by that much. A bin size from a ladder of round values cuts through the rays somewhere
-whatever its size, and a scanner position moved by 1 mm then moves rays across bin
-edges there; a bin size from an estimate that jitters jumps between rungs (both were
-seen, issue 16). Scans without such a comb (spinning lidars with uneven rings, moving
-platforms, merged or resampled clouds) keep the ladder.
+moves to another bin only when its direction changes by that much. A bin size from a
+ladder of round values cuts through the rays somewhere whatever its size, and a scanner
+position moved by 1 mm then moves rays across bin edges there; a bin size from an
+estimate that jitters jumps between rungs (both were seen, issue 16). Scans without
+such a comb (spinning lidars with uneven rings, moving platforms, merged or resampled
+clouds) keep the ladder.
 """
 
 from __future__ import annotations
