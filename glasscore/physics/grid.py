@@ -251,9 +251,13 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
 
 
 def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
-    """The comb of the positions ``x_deg`` (all >= 0), or None (see :func:`scanner_raster`)."""
-    from scipy.ndimage import gaussian_filter1d
+    """The comb of the positions ``x_deg`` (all >= 0), or None (see :func:`scanner_raster`).
 
+    The spectrum is searched only at the frequencies of the steps sought (at least
+    ``1 / hi`` for the longest step ``hi``), where the slow spread of the angles
+    themselves (a room's walls, the sky's band) has no weight; the refining sums run
+    over the occupied histogram bins only (the rays of a raster fill few of them).
+    """
     if len(x_deg) < 1000:
         return None
     lo_s = max(RASTER_STEP_RANGE[0] * guess_deg, RASTER_STEP_DEG[0])
@@ -264,8 +268,6 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
     hist = np.bincount(idx).astype(np.float64)
     if len(hist) > 2_000_000:
         return None
-    # the spread of the angles themselves is no comb
-    hist -= gaussian_filter1d(hist, 2.0 * hi_s / bin_deg, mode="constant")
     nfft = 1 << int(np.ceil(np.log2(len(hist) * RASTER_PAD)))
     f = np.fft.rfftfreq(nfft, d=bin_deg)
     sel = np.flatnonzero((f >= 1.0 / hi_s) & (f <= 1.0 / lo_s))
@@ -278,7 +280,9 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
     strong = peaks[amp[peaks] >= RASTER_PEAK_SHARE * amp[peaks].max()]
     f0 = float(f[sel[strong[0]]])
     # refine: the comb's sum over the histogram at frequencies around the peak
-    centres = (np.arange(len(hist)) + 0.5) * bin_deg
+    occupied = np.flatnonzero(hist)
+    weight = hist[occupied]
+    centres = (occupied + 0.5) * bin_deg
     df = float(f[1] - f[0])
     # the phase is taken near the data: a step measured 1e-5 off moves the phase
     # extrapolated to the origin (90 degrees away, for elevations) by a tenth of a step
@@ -287,7 +291,7 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
     centres -= ref
 
     def comb_sum(freq: float) -> complex:
-        return complex(np.exp(-2j * np.pi * freq * centres) @ hist)
+        return complex(np.exp(-2j * np.pi * freq * centres) @ weight)
 
     for span in (1.5 * df, 0.1 * df):
         trial = f0 + np.linspace(-span, span, 31)
