@@ -559,7 +559,9 @@ SETTING_DOCS: dict[str, tuple[str, str]] = {
     "pipeline.method": ("", "the detector: contours (thesis), openings (physics), facade"),
     "projection.deg_per_px": ("deg", "bin size of the azimuth/elevation grid (fixed grid)"),
     "projection.auto_resolution": ("", "grid from the scan's own angular step instead"),
-    "projection.auto_points_per_px": ("points", "rays per bin the automatic grid aims at"),
+    "projection.auto_points_per_px": ("points", "rays per bin the automatic grid aims at "
+                                      "(on a scanner's raster: bins sqrt(it) x 0.875 steps "
+                                      "across)"),
     "projection.separate_row_step": ("", "rows may step further than columns (ring lidar)"),
     "image.scaling": ("", "variance to 8 bits: log or linear"),
     "image.floor_m2": ("m^2", "variance scale of the log mapping, log1p(var / floor)"),
