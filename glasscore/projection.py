@@ -5,7 +5,7 @@ Image layout: ``height = round(180 / deg_per_px)`` rows, row 0 at elevation +90 
 thesis's 0.1 degree this is the 1800 x 3600 image of §5.3.3. A grid fitted to the
 scanner's own raster (:func:`glasscore.physics.grid.auto_grid`) starts its columns
 ``az0_deg`` after -180 degrees and its rows ``el0_deg`` below +90, so that the edges of
-its bins fall midway between the scanner's rays (both offsets are 0 otherwise).
+its bins keep clear of the scanner's rays (both offsets are 0 otherwise).
 
 Angles are taken relative to the scanner (the thesis's eq. 4.2/4.3 are written with the
 point's absolute coordinates, which only holds for a scanner at the origin) and the

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import GlassError
-from glasscore.projection import angles_deg
+from glasscore.projection import angles_deg, direction_of
 from glasscore.result import WINDOWS_FORMAT
 
 log = logging.getLogger(__name__)
@@ -476,10 +476,10 @@ def pixel_to_direction(col: NDArray[np.float64], row: NDArray[np.float64], /, *,
     -------
     ndarray of shape (..., 3)
     """
-    az = np.radians(-180.0 + az0_deg + (np.asarray(col, dtype=np.float64) + 0.5) * deg_per_px)
-    el = np.radians(90.0 - el0_deg - (np.asarray(row, dtype=np.float64) + 0.5)
-                    * (deg_per_px if deg_el is None else deg_el))
-    return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    c, r = np.broadcast_arrays(np.asarray(col, dtype=np.float64),
+                               np.asarray(row, dtype=np.float64))
+    d = direction_of(c.ravel() + 0.5, r.ravel() + 0.5, deg_per_px, deg_el, az0_deg, el0_deg)
+    return d.reshape(*c.shape, 3)
 
 
 def points_to_pixel(points: NDArray[np.float64], /, *, scanner: NDArray[np.float64],
