@@ -336,10 +336,10 @@ def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
     weight = np.array([len(g) for g in groups], dtype=np.float64)
     total = float(weight.sum())
     pitches = np.arange(GRID_PITCH_RANGE_M[1], GRID_PITCH_RANGE_M[0], -0.002)
+    # each line as the comb's anchor: which lines lie on that comb
+    d = pos[None, :] - pos[:, None]
     for p in pitches:
         tol = GRID_TOL_SHARE * p
-        # each line as the comb's anchor: which lines lie on that comb
-        d = pos[None, :] - pos[:, None]
         off = d - p * np.round(d / p)
         on = np.abs(off) <= tol
         held = on.astype(np.float64) @ weight
@@ -466,8 +466,8 @@ GRID_COMPLETE_SHARE = 0.75
 #: A strip between a pane's edge and its grid line is the shadow of something in front
 #: (a column, the mullion's own depth) where at least this share of it is occluded. On
 #: the hall sample the strips in a mullion's shadow are 0.37-0.80 occluded, the rest of
-#: them mostly the mullion's face, and the strips over opaque wall 0.00-0.16: 0.6, the bar
-#: before, lay inside the first group, and a 0.53 mm move of the scanner took one strip
+#: them mostly the mullion's face, and the other strips 0.00-0.16: 0.6, the bar before,
+#: lay inside the first group, and a 0.53 mm move of the scanner took one strip
 #: from 0.556 to 0.63 (a pane's edge moved 15 cm), another from 0.494 to 0.605.
 GRID_OCCLUDED_SHARE = 0.3
 
