@@ -1,9 +1,10 @@
 """The grid fitted to a scanner's own raster (issue 16, stable results).
 
-A terrestrial scanner's rays lie on a comb in elevation and in azimuth. Bins that are
-whole multiples of its steps, with their edges midway between rays, hold the same rays
-whatever the scanner position within a few millimetres; bins from a ladder of round
-sizes cut through the rays somewhere, and a 1 mm move then moves rays between bins.
+A terrestrial scanner's rays lie on a comb in elevation and in azimuth. Bins that are a
+whole number of quarter steps across, with their edges kept an eighth of a step clear of
+every ray, hold the same rays whatever the scanner position within a few millimetres;
+bins from a ladder of round sizes cut through the rays somewhere, and a 1 mm move then
+moves rays between bins.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from glasscore.projection import project
 
 def _raster(step_az: float, step_el: float, phase_az: float, phase_el: float, *,
             el_lo: float = -50.0, el_hi: float = 70.0, seed: int = 0,
-            ) -> tuple[np.ndarray, np.ndarray]:
+            ) -> np.ndarray:
     """A TLS raster seen from the origin: ray (i, j) at azimuth ``-180 + phase_az + j *
     step_az`` and elevation ``90 - phase_el - i * step_el``, ranges 2-12 m."""
     az = -180.0 + phase_az + np.arange(0.0, 360.0 - phase_az, step_az)
@@ -28,14 +29,14 @@ def _raster(step_az: float, step_el: float, phase_az: float, phase_el: float, *,
     d = np.column_stack([(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(),
                          np.sin(E).ravel()])
     r = np.random.default_rng(seed).uniform(2.0, 12.0, len(d))
-    return d * r[:, None], r
+    return d * r[:, None]
 
 
 @pytest.mark.parametrize(("step_az", "step_el", "phase_az", "phase_el", "band"),
                          [(0.25, 0.25, 0.125, 0.125, 60.0), (0.3, 0.2, 0.07, 0.16, 60.0),
                           (0.036, 0.036, 0.011, 0.029, 4.0)])
 def test_the_raster_is_measured(step_az, step_el, phase_az, phase_el, band):
-    pts, _ = _raster(step_az, step_el, phase_az, phase_el, el_lo=-band, el_hi=band)
+    pts = _raster(step_az, step_el, phase_az, phase_el, el_lo=-band, el_hi=band)
     found = scanner_raster(pts, np.zeros(3), guess_deg=estimate_step_deg(pts, np.zeros(3)))
     assert found is not None
     el, az = found
@@ -51,7 +52,7 @@ def test_the_raster_is_measured(step_az, step_el, phase_az, phase_el, band):
 
 
 def test_bins_keep_their_edges_clear_of_the_rays():
-    pts, _ = _raster(0.3, 0.2, 0.07, 0.16)
+    pts = _raster(0.3, 0.2, 0.07, 0.16)
     grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
     # 4 points a bin asked for: 1.75 steps across (raster_ratio)
     assert grid.deg_az == pytest.approx(0.525, rel=1e-4)
@@ -73,7 +74,7 @@ def test_a_millimetre_moves_no_ray_to_another_bin():
     2.5 m or more away (also horizontally) stays in its bin: it turns by at most 0.02
     degrees, and an eighth of a step is 0.031. The ladder's grid (0.436 degrees for
     this 0.25 degree raster) moves some."""
-    pts, _ = _raster(0.25, 0.25, 0.125, 0.125, seed=2)
+    pts = _raster(0.25, 0.25, 0.125, 0.125, seed=2)
     grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
     moved_by = np.array([0.0006, -0.0005, 0.0004])
     a = project(pts, np.zeros(3), deg_per_px=grid.deg_az, deg_el=grid.deg_el,
@@ -89,7 +90,7 @@ def test_a_millimetre_moves_no_ray_to_another_bin():
 
 
 def test_pixel_centres_and_bins_agree_with_an_offset():
-    pts, _ = _raster(0.3, 0.2, 0.07, 0.16)
+    pts = _raster(0.3, 0.2, 0.07, 0.16)
     grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
     proj = project(pts, np.zeros(3), deg_per_px=grid.deg_az, deg_el=grid.deg_el,
                    az0_deg=grid.az0_deg, el0_deg=grid.el0_deg, two_pass=False)
