@@ -270,7 +270,7 @@ def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, kr: int, k
 
 
 def neighbour_pixels(pixels: NDArray[np.int64], h: int, w: int, kr: int = 1, kc: int = 1, /,
-               ) -> list[NDArray[np.int64]]:
+                     ) -> list[NDArray[np.int64]]:
     """The flat pixels (here, right, left, down, up) ``kc`` columns and ``kr`` rows away
     from each of ``pixels``, azimuth wrapping around, rows clipped to the grid."""
     row, col = np.divmod(np.asarray(pixels, dtype=np.int64), w)
