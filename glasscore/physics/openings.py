@@ -244,11 +244,42 @@ def _sample_pixels(wall: Wall, proj: Projection, uu: NDArray[np.float64],
     return (row * proj.width + col).reshape(uu.shape)
 
 
+#: :func:`box_classes` samples a box this many times per pixel it spans, along each
+#: axis, with at least ``BOX_SAMPLES_MIN`` and at most ``BOX_SAMPLES_MAX`` samples.
+BOX_SAMPLES_PER_PX = 4
+BOX_SAMPLES_MIN = 9
+BOX_SAMPLES_MAX = 128
+
+
+def _pixels_spanned(wall: Wall, proj: Projection, u: tuple[float, float],
+                    z: tuple[float, float]) -> float:
+    """How many pixels the wall segment from ``(u[0], z[0])`` to ``(u[1], z[1])`` spans."""
+    pts = (wall.normal * wall.c)[None, :] + np.array(u)[:, None] * wall.u_axis[None, :]
+    pts[:, 2] = z
+    az, el, _ = angles_deg(pts)
+    d_az = (az[1] - az[0] + 180.0) % 360.0 - 180.0
+    return float(max(abs(d_az) / proj.deg_per_px, abs(el[1] - el[0]) / proj.deg_per_row))
+
+
 def box_classes(wall: Wall, proj: Projection, cls_img: NDArray[np.int8],
                 box: tuple[float, float, float, float]) -> tuple[float, float]:
-    """Fractions of (occluded, on-wall) pixels over a grid of samples in a wall box."""
+    """Fractions of a wall box's area on (occluded, on-wall) pixels.
+
+    The area is sampled at the centres of a grid of cells, ``BOX_SAMPLES_PER_PX`` of
+    them a pixel along each axis. A grid through the box's corners (9 x 9 before) put
+    its outer samples on the box's edges, and a pane's edge, and so a strip's beside
+    it, lies on a pixel boundary: under a 0.6 mm move of the scanner a whole column of
+    samples changed pixel, and a strip's occluded share went from 0.37 to 0.44 on the
+    hall sample.
+    """
     u0, u1, z0, z1 = box
-    uu, zz = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(z0, z1, 9))
+    zm, um = 0.5 * (z0 + z1), 0.5 * (u0 + u1)
+    n_u, n_z = (int(np.clip(np.ceil(BOX_SAMPLES_PER_PX * _pixels_spanned(wall, proj, uu, zz)),
+                            BOX_SAMPLES_MIN, BOX_SAMPLES_MAX))
+                for uu, zz in (((u0, u1), (zm, zm)), ((um, um), (z0, z1))))
+    cu = u0 + (np.arange(n_u) + 0.5) * ((u1 - u0) / n_u)
+    cz = z0 + (np.arange(n_z) + 0.5) * ((z1 - z0) / n_z)
+    uu, zz = np.meshgrid(cu, cz)
     c = cls_img[_sample_pixels(wall, proj, uu, zz)]
     return float(np.mean(c == 3)), float(np.mean(c == 1))
 
@@ -472,6 +503,20 @@ GRID_COMPLETE_SHARE = 0.75
 GRID_OCCLUDED_SHARE = 0.3
 
 
+#: An edge within a pixel of its grid line moves to it; from ``1 - GRID_SNAP_FADE`` to
+#: ``1 + GRID_SNAP_FADE`` pixels away it moves by a share of the gap that falls
+#: linearly from all to none. On the hall sample one pane's gap was 0.0577 m against
+#: its 0.0575 m pixel, and a 0.98 mm move of the scanner made it 0.0570 m, which
+#: moved the edge by 5.7 cm; with the fade, no window centre moves more than 0.9 cm
+#: under 24 moves of the hall sample.
+#: Wider fades move more edges part of the way (measured on the suites and 16 moves of
+#: the hall sample): all the way at half a pixel and none at one narrowed hall_s2's
+#: panes, and one lost its kind; all the way at one pixel and none at two moved a hall
+#: pane's edge 2.7 cm under a move; all at half a pixel and none at one and a half
+#: split a hall pane under one of the 16 moves.
+GRID_SNAP_FADE = 0.05
+
+
 def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                        cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
                        *, params: OpeningsParams) -> list[Opening]:
@@ -516,15 +561,20 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                 strip[2 * axis], strip[2 * axis + 1] = sorted((edge, line))
                 if any(_overlap(strip, other.box) for other in panes if other is not op):
                     continue  # the strip holds another pane's piece: not this pane's
-                if gap <= pixel_size(op, axis):
-                    # within a pixel of the line: the pixels cannot tell where between
-                    # the two the pane ends, and the separator is there
-                    box[i] = float(line)
-                    continue
                 occluded, _ = box_classes(wall, proj, cls_img,
                                           (strip[0], strip[1], strip[2], strip[3]))
                 if occluded >= GRID_OCCLUDED_SHARE:
                     box[i] = float(line)
+                    continue
+                # Within a pixel of the line the pixels cannot tell where between the
+                # two the pane ends, and the separator is there: the edge moves to it.
+                # At a pixel the move fades out over GRID_SNAP_FADE (all the way or not
+                # at all there was a cut-off: a hall pane's gap sat 0.3 mm from its
+                # 0.0575 m pixel, and a 1 mm move of the scanner moved its edge 5.7 cm).
+                share = (1.0 + GRID_SNAP_FADE - gap / pixel_size(op, axis)) / (2 * GRID_SNAP_FADE)
+                move = gap * float(np.clip(share, 0.0, 1.0))
+                if move > 0.0:
+                    box[i] = float(edge + (move if side else -move))
         lo_u, hi_u = max(box[0], wall.u_range[0]), min(box[1], wall.u_range[1])
         lo_z, hi_z = max(box[2], wall.z_range[0]), min(box[3], wall.z_range[1])
         grown = (lo_u, hi_u, lo_z, hi_z)

@@ -210,3 +210,50 @@ def test_a_mullion_splits_panes_on_a_coarse_grid_too():
     op = _opening((-1.13, 1.27, 0.0, 1.5), proj)  # the mullion straddles two strips
     parts = split_at_frames(op, WALL, proj, rel, bright, footprint_m=(0.17, 0.2))
     assert len(parts) == 2
+
+
+def test_an_edge_near_its_grid_line_moves_with_it_smoothly():
+    """An edge a pixel short of its mullion line once moved all the way to it or not at
+    all: a gap a hair under the pixel moved it one pixel, a hair over, nothing."""
+    from glasscore.params import OpeningsParams
+    from glasscore.physics.openings import GRID_SNAP_FADE, _completed_to_grid, pixel_size
+
+    proj = _projection(_wall_points(np.array([0.0]), np.array([0.0])))
+    params = OpeningsParams()
+    grids = ((-1.2, 1.2), None)  # mullion lines at u = 0 and 1.2
+    wall_seen = _class_image(proj, (5.0, 6.0))  # no occluder: only the snap can move it
+    probe = _opening((0.1, 1.1, 0.0, 1.5), proj)
+    px = pixel_size(probe, 0)
+    edges = 1.2 - px * np.linspace(0.7, 1.3, 601)
+    out, gap = [], []
+    for e in edges:
+        op = Opening(wall=0, rect=probe.rect, box=(0.1, float(e), 0.0, 1.5),
+                     pixels=probe.pixels, bbox_px=probe.bbox_px, fill=1.0, score=0.0,
+                     kind="opening", evidence={})
+        out.append(_completed_to_grid([op], WALL, proj, wall_seen, grids,
+                                      params=params)[0].box[1])
+        gap.append((1.2 - e) / pixel_size(op, 0))
+    out, gap = np.array(out), np.array(gap)
+    assert gap.min() < 1 - 2 * GRID_SNAP_FADE and gap.max() > 1 + 2 * GRID_SNAP_FADE
+    assert np.allclose(out[gap <= 1 - GRID_SNAP_FADE - 0.01], 1.2)  # within a pixel: the line
+    far = gap >= 1 + GRID_SNAP_FADE + 0.01
+    assert np.allclose(out[far], edges[far])  # beyond it, the edge stays
+    # and in between no jump: the edge moves at most 1 / (2 * fade) times as fast as its
+    # input (pixel_size moves with the box too), never by a pixel at once
+    steps = np.abs(np.diff(out)) / np.abs(np.diff(edges))
+    assert steps.max() <= 1.2 / (2 * GRID_SNAP_FADE)
+
+
+def test_a_strip_share_does_not_jump_when_its_edge_sits_on_a_pixel_boundary():
+    """Samples on a box's own edges fell on the pixel boundary a pane's edge lies on, and
+    a 0.1 mm shift moved a whole column of them into the next pixel."""
+    from glasscore.physics.openings import box_classes
+
+    proj = _projection(_wall_points(np.array([0.0]), np.array([0.0])))
+    # the boundary between two columns of pixels near u = 0.3 on y = 4
+    az_b = -180.0 + DEG * np.round((np.degrees(np.arctan2(4.0, 0.3)) + 180.0) / DEG)
+    u_b = 4.0 / np.tan(np.radians(az_b))
+    occluded_left = _class_image(proj, (-3.0, u_b))
+    shares = [box_classes(WALL, proj, occluded_left, (u_b + d, u_b + 0.1 + d, 0.0, 1.0))[0]
+              for d in (-1e-4, 0.0, 1e-4)]
+    assert max(shares) - min(shares) < 0.05

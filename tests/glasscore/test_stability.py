@@ -26,11 +26,12 @@ CENTRE_TOL_M = 0.01
 MIN_SAME_LABEL = 0.999
 
 
-@pytest.fixture(scope="module", params=["office", "corridor"])
+@pytest.fixture(scope="module", params=["office", "corridor", "hall"])
 def office(request) -> tuple[glasscore.Scan, np.ndarray, glasscore.DetectionResult]:
     """A bundled sample, its scanner and its detection. The corridor's windows moved by
     up to 1.5 cm under a 1 mm move of the scanner before the grid was fitted to the
-    scanner's raster (physics/grid.py); the hall's still move (docs/results.md)."""
+    scanner's raster (physics/grid.py); the hall's by up to 2.8 cm before the snap of an
+    edge to its mullion grid faded out at a pixel (physics/openings.py)."""
     sample = SAMPLES / request.param / f"{request.param}.laz"
     scan = glasscore.read_scan(sample)
     scanner = np.asarray(read_sidecar_scanner(sample), dtype=np.float64)
