@@ -226,6 +226,15 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     angles (``RASTER_BINS_PER_STEP`` bins a step, its slow envelope removed), refined
     by evaluating the comb's sum at frequencies around the peak; the phase is that
     sum's angle. A random sample of ``RASTER_SAMPLE`` points is used (a fixed seed).
+
+    The refining sums weigh each ray by its range squared. A scanner position off by
+    ``d`` turns a ray at range ``r`` by up to ``d / r``, so that is the inverse of the
+    variance of its angle: counted alike, the rays 1.3 m away on the corridor sample's
+    walls, turned by 0.04 degrees by a 1 mm move, stretched the fitted step by up to
+    3e-4 of itself, and the bin edges far from the phase's reference moved by 0.03
+    degrees (a window on a wall seen at 77 degrees by 1.2 cm). The peak and the
+    coherence test count the rays alike: weighed, a spinning lidar's few far rings
+    looked like a comb.
     """
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) > RASTER_SAMPLE:
@@ -241,17 +250,21 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     if len(rel) < 1000 or not np.isfinite(guess_deg) or guess_deg <= 0:
         return None
     x_el = 90.0 - np.degrees(np.arctan2(rel[:, 2], horiz))
-    el = _comb(x_el, guess_deg)
+    r2 = np.einsum("ij,ij->i", rel, rel)
+    el = _comb(x_el, guess_deg, r2)
     if el is None:
         return None
     x_az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) + 180.0
     # columns converge at the poles, where their azimuths say little
-    az = _comb(x_az[np.abs(x_el - 90.0) < 60.0], guess_deg)
+    mid = np.abs(x_el - 90.0) < 60.0
+    az = _comb(x_az[mid], guess_deg, r2[mid])
     return None if az is None else (el, az)
 
 
-def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
+def _comb(x_deg: NDArray[np.float64], guess_deg: float,
+          weights: NDArray[np.float64] | None = None, /) -> Comb | None:
     """The comb of the positions ``x_deg`` (all >= 0), or None (see :func:`scanner_raster`).
+    ``weights`` (one per position; all 1 where not given) weigh the refining sums only.
 
     The spectrum is searched only at the frequencies of the steps sought (at least
     ``1 / hi`` for the longest step ``hi``), where the slow spread of the angles
@@ -266,6 +279,7 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
     idx = np.floor(x_deg / bin_deg).astype(np.int64)
     idx = np.clip(idx, 0, None)
     hist = np.bincount(idx).astype(np.float64)
+    w_hist = hist if weights is None else np.bincount(idx, weights=weights).astype(np.float64)
     if len(hist) > 2_000_000:
         return None
     nfft = 1 << int(np.ceil(np.log2(len(hist) * RASTER_PAD)))
@@ -281,25 +295,25 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float, /) -> Comb | None:
     f0 = float(f[sel[strong[0]]])
     # refine: the comb's sum over the histogram at frequencies around the peak
     occupied = np.flatnonzero(hist)
-    weight = hist[occupied]
+    count, weight = hist[occupied], w_hist[occupied]
     centres = (occupied + 0.5) * bin_deg
     df = float(f[1] - f[0])
     # the phase is taken near the data: a step measured 1e-5 off moves the phase
     # extrapolated to the origin (90 degrees away, for elevations) by a tenth of a step
     # on a 0.036 degree raster
-    ref = 10.0 * round(float(np.mean(x_deg)) / 10.0)
+    ref = 10.0 * round(float(np.average(centres, weights=weight)) / 10.0)
     centres -= ref
 
-    def comb_sum(freq: float) -> complex:
-        return complex(np.exp(-2j * np.pi * freq * centres) @ weight)
+    def comb_sum(freq: float, w: NDArray[np.float64]) -> complex:
+        return complex(np.exp(-2j * np.pi * freq * centres) @ w)
 
     for span in (1.5 * df, 0.1 * df):
         trial = f0 + np.linspace(-span, span, 31)
-        f0 = float(trial[int(np.argmax([abs(comb_sum(t)) for t in trial]))])
-    total = comb_sum(f0)
-    coherence = abs(total) / len(x_deg)
+        f0 = float(trial[int(np.argmax([abs(comb_sum(t, weight)) for t in trial]))])
+    coherence = abs(comb_sum(f0, count)) / len(x_deg)
     if coherence < RASTER_MIN_COHERENCE:
         return None
+    total = comb_sum(f0, weight)
     step = 1.0 / f0
     phase = float((ref - np.angle(total) / (2.0 * np.pi) * step) % step)
     return Comb(step_deg=step, phase_deg=phase, coherence=float(coherence))

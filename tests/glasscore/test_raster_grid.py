@@ -117,3 +117,28 @@ def test_no_raster_for_uneven_rings_or_scattered_directions():
                                       (np.cos(E) * np.sin(A)).ravel(), np.sin(E).ravel()])
     assert scanner_raster(ring_pts, np.zeros(3),
                           guess_deg=estimate_step_deg(ring_pts, np.zeros(3))) is None
+
+
+def test_near_rays_do_not_bend_the_fitted_raster():
+    """Half the rays 1-1.5 m away (a corridor's walls), half 15-30 m: a 1 mm move turns
+    the near ones by up to 0.06 degrees and the far ones by 0.004. Counted alike, the
+    near ones stretched the fitted step by 1.5e-4 of itself, and the bin edges moved by
+    up to 0.027 degrees (on the corridor sample, where a wall is seen at 77 degrees 1.3
+    m away, 0.028 degrees moved a window 1.2 cm). Rays weigh as their range squared,
+    the inverse of the variance a scanner's shift gives their angle."""
+    az = -180.0 + 0.07 + np.arange(0.0, 360.0 - 0.07, 0.3)
+    el = 90.0 - (0.16 + np.arange(0.0, 180.0, 0.3))
+    el = el[(el > -50.0) & (el < 70.0)]
+    A, E = np.meshgrid(np.radians(az), np.radians(el))
+    d = np.column_stack([(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(),
+                         np.sin(E).ravel()])
+    rng = np.random.default_rng(0)
+    r = np.where(rng.random(len(d)) < 0.5, rng.uniform(1.0, 1.5, len(d)),
+                 rng.uniform(15.0, 30.0, len(d)))
+    pts = d * r[:, None]
+    a = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    b = auto_grid(pts, np.array([0.001, 0.0, 0.0]), points_per_px=4.0)
+    assert abs(b.deg_az / a.deg_az - 1.0) < 3e-5
+    k = np.arange(int(360.0 / a.deg_az) + 1)
+    shift = np.abs((b.az0_deg + k * b.deg_az) - (a.az0_deg + k * a.deg_az))
+    assert shift.max() < 0.3 / 16  # a sixteenth of a step: rays keep their eighth clear
