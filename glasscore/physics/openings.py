@@ -234,12 +234,18 @@ def _open_above(op: Opening, wall: Wall, proj: Projection) -> bool:
     return bool(np.mean(~returned.any(axis=0)) >= 0.5)
 
 
+def _on_wall(wall: Wall, uu: NDArray[np.float64], zz: NDArray[np.float64],
+             ) -> NDArray[np.float64]:
+    """The points (K, 3), relative to the scanner, at ``(uu, zz)`` of the wall's plane."""
+    pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
+    pts[:, 2] = zz.reshape(-1)
+    return pts
+
+
 def _sample_pixels(wall: Wall, proj: Projection, uu: NDArray[np.float64],
                    zz: NDArray[np.float64]) -> NDArray[np.int64]:
     """Flat pixel index of each point ``(uu, zz)`` of the wall (any shape, kept)."""
-    pts = (wall.normal * wall.c)[None, :] + uu.reshape(-1, 1) * wall.u_axis[None, :]
-    pts[:, 2] = zz.reshape(-1)
-    az, el, _ = angles_deg(pts)
+    az, el, _ = angles_deg(_on_wall(wall, uu, zz))
     row, col = proj.pixel_of(az, el)  # rows clipped into the image
     return (row * proj.width + col).reshape(uu.shape)
 
@@ -254,9 +260,7 @@ BOX_SAMPLES_MAX = 128
 def _pixels_spanned(wall: Wall, proj: Projection, u: tuple[float, float],
                     z: tuple[float, float]) -> float:
     """How many pixels the wall segment from ``(u[0], z[0])`` to ``(u[1], z[1])`` spans."""
-    pts = (wall.normal * wall.c)[None, :] + np.array(u)[:, None] * wall.u_axis[None, :]
-    pts[:, 2] = z
-    az, el, _ = angles_deg(pts)
+    az, el, _ = angles_deg(_on_wall(wall, np.array(u), np.array(z)))
     d_az = (az[1] - az[0] + 180.0) % 360.0 - 180.0
     return float(max(abs(d_az) / proj.deg_per_px, abs(el[1] - el[0]) / proj.deg_per_row))
 
@@ -567,10 +571,8 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
                     box[i] = float(line)
                     continue
                 # Within a pixel of the line the pixels cannot tell where between the
-                # two the pane ends, and the separator is there: the edge moves to it.
-                # At a pixel the move fades out over GRID_SNAP_FADE (all the way or not
-                # at all there was a cut-off: a hall pane's gap sat 0.3 mm from its
-                # 0.0575 m pixel, and a 1 mm move of the scanner moved its edge 5.7 cm).
+                # two the pane ends, and the separator is there: the edge moves to it,
+                # by less and less over GRID_SNAP_FADE either side of a pixel.
                 share = (1.0 + GRID_SNAP_FADE - gap / pixel_size(op, axis)) / (2 * GRID_SNAP_FADE)
                 move = gap * float(np.clip(share, 0.0, 1.0))
                 if move > 0.0:
