@@ -73,6 +73,7 @@ from glasscore.evaluation.matching import (
     pr_curve,
 )
 from glasscore.io import atomic_path
+from glasscore.projection import image_position
 
 __all__ = [
     "AS_GLASS_IOU",
@@ -486,11 +487,7 @@ def project_to_image(points: ArrayLike, scanner: ArrayLike, deg_per_px: float,
     ndarray of shape (K, 2), float pixels
     """
     d = np.asarray(points, dtype=np.float64).reshape(-1, 3) - np.asarray(scanner, float)
-    r = np.linalg.norm(d, axis=1)
-    az = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(d[:, 2] / np.where(r > 0, r, 1.0), -1.0, 1.0)))
-    de = deg_per_px if deg_el is None else deg_el
-    return np.stack([(az + 180.0 - az0_deg) / deg_per_px, (90.0 - el0_deg - el) / de], axis=1)
+    return image_position(d, deg_per_px, deg_el, az0_deg, el0_deg)
 
 
 def _draw_quad(img: NDArray[np.uint8], corners: NDArray[np.float64], scanner: ArrayLike,

@@ -147,6 +147,16 @@ def pixel_of(az_deg: NDArray[np.float64], el_deg: NDArray[np.float64], deg_per_p
     return np.clip(row, 0, height - 1), np.mod(col, width)
 
 
+def image_position(rel: NDArray[np.floating], deg_per_px: float, deg_el: float | None = None,
+                   az0_deg: float = 0.0, el0_deg: float = 0.0, /) -> NDArray[np.float64]:
+    """Continuous image coordinates ``(col, row)`` (K, 2) of points relative to the
+    scanner: pixel ``(c, r)`` spans ``[c, c + 1) x [r, r + 1)``, the inverse of
+    :func:`direction_of` (azimuth not wrapped, elevation not clipped)."""
+    az, el, _ = angles_deg(np.atleast_2d(np.asarray(rel, dtype=np.float64)))
+    de = deg_per_px if deg_el is None else deg_el
+    return np.column_stack([(az + (180.0 - az0_deg)) / deg_per_px, ((90.0 - el0_deg) - el) / de])
+
+
 def direction_of(col: NDArray[np.float64], row: NDArray[np.float64], deg_per_px: float,
                  deg_el: float | None = None, az0_deg: float = 0.0, el0_deg: float = 0.0,
                  /) -> NDArray[np.float64]:

@@ -223,7 +223,7 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     direction-count step (:func:`estimate_step_deg`).
 
     Each comb is the lowest-frequency strong peak of the spectrum of a histogram of the
-    angles (``RASTER_BINS_PER_STEP`` bins a step, its slow envelope removed), refined
+    angles (``RASTER_BINS_PER_STEP`` bins a step, searched at the steps sought), refined
     by evaluating the comb's sum at frequencies around the peak; the phase is that
     sum's angle. A random sample of ``RASTER_SAMPLE`` points is used (a fixed seed).
 
@@ -261,10 +261,10 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     return None if az is None else (el, az)
 
 
-def _comb(x_deg: NDArray[np.float64], guess_deg: float,
-          weights: NDArray[np.float64] | None = None, /) -> Comb | None:
+def _comb(x_deg: NDArray[np.float64], guess_deg: float, weights: NDArray[np.float64], /,
+          ) -> Comb | None:
     """The comb of the positions ``x_deg`` (all >= 0), or None (see :func:`scanner_raster`).
-    ``weights`` (one per position; all 1 where not given) weigh the refining sums only.
+    ``weights`` (one per position) weigh the refining sums only.
 
     The spectrum is searched only at the frequencies of the steps sought (at least
     ``1 / hi`` for the longest step ``hi``), where the slow spread of the angles
@@ -279,9 +279,9 @@ def _comb(x_deg: NDArray[np.float64], guess_deg: float,
     idx = np.floor(x_deg / bin_deg).astype(np.int64)
     idx = np.clip(idx, 0, None)
     hist = np.bincount(idx).astype(np.float64)
-    w_hist = hist if weights is None else np.bincount(idx, weights=weights).astype(np.float64)
     if len(hist) > 2_000_000:
         return None
+    w_hist = np.bincount(idx, weights=weights).astype(np.float64)
     nfft = 1 << int(np.ceil(np.log2(len(hist) * RASTER_PAD)))
     f = np.fft.rfftfreq(nfft, d=bin_deg)
     sel = np.flatnonzero((f >= 1.0 / hi_s) & (f <= 1.0 / lo_s))

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.errors import GlassError
-from glasscore.projection import angles_deg, direction_of
+from glasscore.projection import direction_of, image_position
 from glasscore.result import WINDOWS_FORMAT
 
 log = logging.getLogger(__name__)
@@ -491,10 +491,8 @@ def points_to_pixel(points: NDArray[np.float64], /, *, scanner: NDArray[np.float
     -------
     ndarray of shape (N, 2)
     """
-    az, el, _ = angles_deg(np.atleast_2d(np.asarray(points, dtype=np.float64)) - scanner)
-    de = deg_per_px if deg_el is None else deg_el
-    return np.column_stack([(az + 180.0 - az0_deg) / deg_per_px - 0.5,
-                            (90.0 - el0_deg - el) / de - 0.5])
+    rel = np.atleast_2d(np.asarray(points, dtype=np.float64)) - scanner
+    return image_position(rel, deg_per_px, deg_el, az0_deg, el0_deg) - 0.5
 
 
 def sample_polygon(corners: NDArray[np.float64], /, *, per_edge: int = 24) -> NDArray[np.float64]:
