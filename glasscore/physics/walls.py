@@ -233,6 +233,10 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         area = float(area_per[inl].sum())
         if area < params.min_wall_area_m2:
             continue
+        # The plane itself: refitted until its own inliers give it back, so that it no
+        # longer depends on which hypothesis won the round (which points the round's
+        # inliers and extent are taken from still does: see _settled_plane).
+        n2, c = _settled_plane(pts[idx, :2], nrm[idx, :2], n2, c, params.plane_tol_m)
         normal = np.array([n2[0], n2[1], 0.0])
         if c > 0:  # orient towards the scanner (the origin): n . 0 - c > 0
             normal, c = -normal, -c
@@ -278,6 +282,38 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     walls = _drop_screens(walls)
     log.info("%d wall planes", len(walls))
     return walls
+
+
+#: Refits of a plane to its own inliers, at most (room_scan2's walls settle in 2-4).
+SETTLE_ROUNDS = 20
+
+
+def _settled_plane(xy: NDArray[np.float64], nxy: NDArray[np.float64], n2: NDArray[np.float64],
+                   c: float, tol: float, /) -> tuple[NDArray[np.float64], float]:
+    """The line ``n2 . xy = c`` refitted (least squares) to the points within ``tol`` of
+    it that face it, again and again until those points no longer change.
+
+    One refit of the winning hypothesis' inliers depends on the hypothesis: a scanner
+    moved by half a millimetre let another pair of points win on room_scan2, and its
+    3.5 m wall turned by 0.16 degrees, which moved a passage's far end by 2 cm. The
+    fixed point depends on the points alone, wherever the search started near it.
+    The inliers and the extent of the wall stay those of the first refit: taken from the
+    settled plane, 1-2 mm away, a glass wall's sparse pane returns 4 m along it fell
+    out of the band and two ring-lidar frames lost a pane.
+    """
+    prev: NDArray[np.bool_] | None = None
+    for _ in range(SETTLE_ROUNDS):
+        mask = (np.abs(xy @ n2 - c) < tol) & (np.abs(nxy @ n2) > 0.85)
+        if np.count_nonzero(mask) < 2 or (prev is not None and np.array_equal(mask, prev)):
+            break
+        prev = mask
+        sel = xy[mask]
+        mean = sel.mean(axis=0)
+        _, _, vt = np.linalg.svd(sel - mean, full_matrices=False)
+        fitted = vt[1] / np.linalg.norm(vt[1])
+        n2 = fitted if float(fitted @ n2) >= 0 else -fitted
+        c = float(n2 @ mean)
+    return n2, c
 
 
 def _drop_screens(walls: list[Wall]) -> list[Wall]:

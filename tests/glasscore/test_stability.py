@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 import glasscore
 from glasscore.io import read_sidecar_scanner
 from glasscore.physics.grid import snap_to_ladder
-from glasscore.physics.walls import _PairPool
+from glasscore.physics.walls import _PairPool, _settled_plane
 
 SAMPLES = Path(__file__).parents[2] / "sample_data"
 CENTRE_TOL_M = 0.01
@@ -111,6 +111,24 @@ def test_ransac_pairs_change_only_where_a_point_changed():
     assert len(a1) == 400
 
 
+def test_a_wall_plane_does_not_depend_on_the_hypothesis_it_was_found_from():
+    # a wall, and a frame standing 3.3 cm out of it along one end: hypotheses a little
+    # apart take the frame in or leave it out, and one refit of their inliers differs
+    rng = np.random.default_rng(0)
+    u = np.r_[rng.uniform(-3.0, 3.0, 2000), rng.uniform(1.0, 3.0, 300)]
+    y = np.r_[rng.normal(-2.0, 0.005, 2000), rng.normal(-2.0 + 0.033, 0.003, 300)]
+    xy = np.column_stack([u, y])
+    facing = np.tile([0.0, 1.0], (len(xy), 1))
+    planes = []
+    for deg in (0.0, 0.6, -0.6, 1.0):
+        a = np.radians(deg)
+        planes.append(_settled_plane(xy, facing, np.array([-np.sin(a), np.cos(a)]), -2.0, 0.04))
+    for n2, c in planes[1:]:
+        assert np.array_equal(n2, planes[0][0]) and c == planes[0][1]
+    # and it is the fit of the wall with its frame, not the start it was given
+    assert planes[0][1] == pytest.approx(-1.9963, abs=5e-4)
+
+
 REAL_ROOM = Path(__file__).parents[2].parent / "shared" / "realdata" / "room_scan2.pcd"
 
 
@@ -133,7 +151,9 @@ def test_a_real_rooms_walls_do_not_depend_on_a_millimetre():
     """The wall search on a real room scan (coarse, half its points duplicates) found 3
     to 6 walls as the scanner moved by under 1 mm, before its hypotheses stopped
     depending on how many points were still unexplained, and before small walls got
-    hypotheses of their own (single points with their normals)."""
+    hypotheses of their own (single points with their normals). Their planes turned by
+    up to 0.37 degrees and moved by up to 16 mm before each was refitted to a fixed point
+    (walls._settled_plane); now by under 0.1 degrees and 3 mm."""
     if not REAL_ROOM.is_file():
         pytest.skip(f"shared real data not found at {REAL_ROOM}")
     scan = glasscore.read_scan(REAL_ROOM)
@@ -146,6 +166,7 @@ def test_a_real_rooms_walls_do_not_depend_on_a_millimetre():
         moved = _walls(scan.points, d)
         assert len(moved) == len(base)
         for w in base:
-            match = [m for m in moved if float(m.normal @ w.normal) > np.cos(np.radians(1))
-                     and abs((m.c - m.normal @ d) - w.c) < 0.02]
+            match = [m for m in moved
+                     if float(m.normal @ w.normal) > np.cos(np.radians(0.15))
+                     and abs((m.c - m.normal @ d) - w.c) < 0.005]
             assert match, f"wall c={w.c:.2f} n={np.round(w.normal, 3)} lost"
