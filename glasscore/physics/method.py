@@ -28,6 +28,7 @@ from glasscore.physics.evidence import features, measure
 from glasscore.physics.kinds import decide_kind, ghost_points, opening_score
 from glasscore.physics.openings import (
     Opening,
+    large_enough,
     pixel_size,
     refine_box,
     split_at_frames,
@@ -119,7 +120,8 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
         glass_below = (None if intensity is None or typical is None
                        else DIM_RETURN_RATIO * typical)
         openings = _refined(openings, walls, points, scanner, proj, refine=params.refine_edges,
-                            split=params.split_frames, intensity=intensity,
+                            split=params.split_frames, min_size_m=params.min_size_m,
+                            intensity=intensity,
                             dim_below=glass_below)
     if report:
         report(0.6)
@@ -174,10 +176,12 @@ CLASS_CODES = {"on the wall": 1, "behind the wall (rays went through)": 2, "no r
 
 def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.float64],
              scanner: NDArray[np.float64], proj: Projection, *, refine: bool, split: bool,
+             min_size_m: float,
              intensity: NDArray[np.floating] | None, dim_below: float | None,
              ) -> list[Opening]:
     """Each opening with its edges refined from the points around it
-    (:func:`~glasscore.physics.openings.refine_box`), then split into panes at the frame
+    (:func:`~glasscore.physics.openings.refine_box`; dropped if it is then still under
+    ``min_size_m`` across), then split into panes at the frame
     members that run across it (:func:`~glasscore.physics.openings.split_at_frames`)."""
     if not openings:
         return openings
@@ -189,6 +193,8 @@ def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.floa
         rel = points[idx] - scanner
         if refine:
             op = refine_box(op, walls[op.wall], rel, footprint_m=footprint)
+            if not large_enough(op, min_size_m):
+                continue  # kept for its edges to be found, and they were not
         if not split:
             out.append(op)
             continue

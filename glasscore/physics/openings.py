@@ -51,7 +51,20 @@ class Opening:
 
 def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: NDArray[np.int8],
                    *, params: OpeningsParams) -> tuple[list[Opening], bool]:
-    """Openings of one wall, and whether the wall is no wall at all (see below)."""
+    """Openings of one wall, and whether the wall is no wall at all (see below).
+
+    An opening is at least ``min_size_m`` across. With ``refine_edges``, one short of it
+    by less than a pixel is kept too, where no other opening of the wall comes within
+    twice ``REFINE_REACH_PX`` pixels (the two could grow into each other), and
+    :func:`large_enough` then judges the box that :func:`refine_box` finds. The pixel
+    box is as coarse as the grid: the bin at each edge, part wall and part opening, is
+    no through bin, so the box comes out a pixel short on the average. room_scan2's
+    0.46 m window, 4.6 m away, left a single through column on 1.53 and 1.67 degree
+    bins and was found only on the 1.60 degree bins between them. Next to another
+    opening such a sliver is a piece of it: kept without the distance test, pieces of
+    one storefront pane became windows of their own (two more false positives in the
+    realistic suite; one with the test at ``REFINE_REACH_PX`` pixels).
+    """
     h, w = proj.height, proj.width
     mask = cl.pix_wall == k
     if not mask.any():
@@ -81,10 +94,34 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
         if _without_wall_around(op, wall) or _open_above(op, wall, proj):
             continue
         op.evidence["rays_per_px"] = rays_per_px
-        if (op.box[1] - op.box[0] >= params.min_size_m
-                and op.box[3] - op.box[2] >= params.min_size_m and op.fill >= params.min_fill):
+        if op.fill < params.min_fill:
+            continue
+        if large_enough(op, params.min_size_m) or (
+                params.refine_edges and _short_by_a_pixel(op, params.min_size_m)
+                and not any(_within_px(op, other, 2 * REFINE_REACH_PX)
+                            for other in merged if other is not op)):
             out.append(op)
     return out, False
+
+
+def _short_by_a_pixel(op: Opening, min_size_m: float, /) -> bool:
+    """Whether the opening's box, one pixel longer along each axis, is ``min_size_m``
+    across."""
+    return (op.box[1] - op.box[0] + pixel_size(op, 0) >= min_size_m
+            and op.box[3] - op.box[2] + pixel_size(op, 1) >= min_size_m)
+
+
+def _within_px(a: Opening, b: Opening, px: int, /) -> bool:
+    """Whether the pixel boxes of ``a`` and ``b`` come within ``px`` pixels of each other."""
+    ac0, ar0, ac1, ar1 = a.bbox_px
+    bc0, br0, bc1, br1 = b.bbox_px
+    return (max(ac0, bc0) - min(ac1, bc1) <= px + 1
+            and max(ar0, br0) - min(ar1, br1) <= px + 1)
+
+
+def large_enough(op: Opening, min_size_m: float, /) -> bool:
+    """Whether the opening's box is at least ``min_size_m`` along both axes."""
+    return op.box[1] - op.box[0] >= min_size_m and op.box[3] - op.box[2] >= min_size_m
 
 
 def _joined_diagonally(labels: NDArray[np.int32], n_lab: int, near: NDArray[np.uint8],
@@ -618,6 +655,8 @@ def _cut_with_wall(wall: Wall, rel: NDArray[np.float64], /,
 #: edge one strip (8 cm) further out, or not, under a 0.5 mm move of the scanner. On
 #: other grids the strips are only finer.
 REFINE_STRIPS_PER_PIXEL = 7
+#: Pixels out from the pixel box that :func:`refine_box` can move an edge, at most.
+REFINE_REACH_PX = 2
 
 
 def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
@@ -655,7 +694,7 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
         sign = -1.0 if side % 2 == 0 else 1.0  # outwards: -u, +u, -z, +z
         edge = box[side]
         pos = sign * (along - edge)  # > 0 outside the box
-        for k in range(2 * REFINE_STRIPS_PER_PIXEL):  # out to two pixels beyond the edge
+        for k in range(REFINE_REACH_PX * REFINE_STRIPS_PER_PIXEL):
             in_strip = across & (pos >= k * strip) & (pos < (k + 1) * strip)
             n_deep = int(np.count_nonzero(in_strip & deep))
             n_face = int(np.count_nonzero(in_strip & face))

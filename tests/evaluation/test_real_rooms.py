@@ -75,3 +75,30 @@ def test_from_the_estimated_position_the_same_window_and_no_passage(name, tmp_pa
     truth = load_truth(LABELS / name / "truth", scan.points, scanner=np.zeros(3), scene=name)
     primary = score_scene(truth, load_detections(out, scene_points=scan.points)).thresholds[0.5]
     assert primary.tp == 1 and primary.fp == 0, (primary.missed, primary.false_positives)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["room_scan1", "room_scan2"])
+@pytest.mark.parametrize("deg", [1.532, 1.600, 1.671])
+def test_the_window_is_found_on_either_rung_next_to_the_rooms_bin_size(name, deg, tmp_path):
+    """The rooms' bin size (1.53 and 1.60 degrees from the given position; a 1 mm move
+    can tip it onto the next rung of the ladder) must not decide whether the window is
+    found. room_scan2's 0.46 m window left a single through column on 1.53 and 1.67
+    degree bins, short of the 0.25 m an opening must be before its edges were found."""
+    import dataclasses
+
+    from glasscore.physics.grid import snap_to_ladder
+
+    path = REAL / f"{name}.pcd"
+    if not path.is_file():
+        pytest.skip(f"shared real data not found at {path}")
+    scan = glasscore.read_scan(path)
+    params = glasscore.get_preset("physics")
+    params = dataclasses.replace(params, projection=dataclasses.replace(
+        params.projection, auto_resolution=False, deg_per_px=snap_to_ladder(deg)))
+    result = glasscore.detect(scan.points, scanner=np.zeros(3), params=params)
+    out = tmp_path / name
+    glasscore.write_outputs(result, scan, out, preset="physics", params=params)
+    truth = load_truth(LABELS / name / "truth", scan.points, scanner=np.zeros(3), scene=name)
+    primary = score_scene(truth, load_detections(out, scene_points=scan.points)).thresholds[0.5]
+    assert primary.tp == 1 and primary.fp == 0, (primary.missed, primary.false_positives)
