@@ -235,7 +235,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
             continue
         # The plane itself: refitted until its own inliers give it back, so that it no
         # longer depends on which hypothesis won the round (which points the round's
-        # inliers and extent are taken from still does: see _settled_plane).
+        # inliers are taken from still does: see _settled_plane).
         n2, c = _settled_plane(pts[idx, :2], nrm[idx, :2], n2, c, params.plane_tol_m)
         normal = np.array([n2[0], n2[1], 0.0])
         if c > 0:  # orient towards the scanner (the origin): n . 0 - c > 0
@@ -247,8 +247,14 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         # points on its plane between floor and ceiling height that continue it closely.
         # A glass wall returns from its panes near normal incidence only, and a pane or
         # mullion gives no normal (its neighbours lie across a depth jump), so the facing
-        # points alone can stop short of the wall's end by several panes.
-        on_plane = idx[near]
+        # points alone can stop short of the wall's end by several panes. The points on
+        # the plane are those within the band of the first refit or of the settled plane:
+        # the first depends on the hypothesis, and on room_scan1 the returns that carry
+        # the wall past its passage lie 3.7-4.3 cm from the plane, in or out of the
+        # first refit's 4 cm band as the scanner moves by a millimetre (the wall's end
+        # moved 0.8 m, the passage's 0.6 m); the settled plane alone lost a ring-lidar
+        # frame's sparse pane returns.
+        on_plane = idx[near | (np.abs(pts[idx, :2] @ normal[:2] - c) < params.plane_tol_m)]
         on_plane = on_plane[(pts[on_plane, 2] > z_lo + 0.2) & (pts[on_plane, 2] < z_hi - 0.2)]
         u_range = _extend_run(_longest_run(u, gap=3.0), pts[on_plane] @ u_axis,
                               gap=EXTEND_GAP_M)
@@ -297,9 +303,10 @@ def _settled_plane(xy: NDArray[np.float64], nxy: NDArray[np.float64], n2: NDArra
     moved by half a millimetre let another pair of points win on room_scan2, and its
     3.5 m wall turned by 0.16 degrees, which moved a passage's far end by 2 cm. The
     fixed point depends on the points alone, wherever the search started near it.
-    The inliers and the extent of the wall stay those of the first refit: taken from the
-    settled plane, 1-2 mm away, a glass wall's sparse pane returns 4 m along it fell
-    out of the band and two ring-lidar frames lost a pane.
+    The inliers of the wall stay those of the first refit, and its extent grows over
+    the points near either plane: taken from the settled plane alone, 1-2 mm away, a
+    glass wall's sparse pane returns 4 m along it fell out of the band and two
+    ring-lidar frames lost a pane.
     """
     prev: NDArray[np.bool_] | None = None
     for _ in range(SETTLE_ROUNDS):

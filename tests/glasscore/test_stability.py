@@ -170,3 +170,29 @@ def test_a_real_rooms_walls_do_not_depend_on_a_millimetre():
                      if float(m.normal @ w.normal) > np.cos(np.radians(0.15))
                      and abs((m.c - m.normal @ d) - w.c) < 0.005]
             assert match, f"wall c={w.c:.2f} n={np.round(w.normal, 3)} lost"
+
+
+def test_a_real_rooms_passage_keeps_its_far_end_on_fixed_bins():
+    """room_scan1's 4 m passage ends where its wall does, seen 72-78 degrees off its
+    normal, and the wall runs past it on returns 3.7-4.3 cm from its plane. On the
+    1.532 degree bins of the given position, a 0.96 mm move took them out of the band of
+    the wall's first refit, the wall ended short and the passage's centre moved by
+    20.7 cm; the wall's extent now takes the points near its settled plane too. (With the
+    automatic grid the same moves tip the bins onto the next rung, which still moves
+    the windows by 10 cm: docs/results.md, "What is left".)"""
+    import dataclasses
+
+    path = REAL_ROOM.with_name("room_scan1.pcd")
+    if not path.is_file():
+        pytest.skip(f"shared real data not found at {path}")
+    scan = glasscore.read_scan(path)
+    p = glasscore.get_preset("physics")
+    p = dataclasses.replace(p, projection=dataclasses.replace(
+        p.projection, auto_resolution=False, deg_per_px=snap_to_ladder(1.532)))
+    base = glasscore.detect(scan.points, scanner=np.zeros(3), params=p)
+    assert len(base.windows) >= 3
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        d = rng.normal(size=3)
+        d *= 0.001 * rng.uniform(0.2, 1.0) / np.linalg.norm(d)
+        _assert_same(base, glasscore.detect(scan.points, scanner=d, params=p))
