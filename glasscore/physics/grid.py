@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from glasscore import kernels
 
@@ -48,16 +49,37 @@ def estimate_step_deg(points: NDArray[np.float64], scanner: NDArray[np.float64],
 def _step_and_elevations(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
                          ) -> tuple[float, NDArray[np.float64]]:
     """:func:`estimate_step_deg`, and the elevations (degrees) of the points it used."""
+    step, _, el = _step_estimates(points, scanner)
+    return step, el
+
+
+def _step_estimates(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
+                    ) -> tuple[float, float, NDArray[np.float64]]:
+    """:func:`estimate_step_deg`; the same with the solid angle of the occupied cells
+    closed (:func:`_closed_cells`); and the elevations (degrees) of the points used."""
     stride = max(1, len(points) // STEP_SAMPLE)
     distinct, coarse, el = kernels.direction_pass(points, np.asarray(scanner, dtype=np.float64),
                                                   stride, 0.02)
     n_dirs = distinct * stride
-    rows = np.flatnonzero(coarse) // 360
-    el_c = np.radians(90.0 - (rows + 0.5))
-    solid = float(np.sum(np.cos(el_c))) * np.radians(1.0) ** 2
-    if n_dirs < 10 or solid <= 0:
-        return 0.1, el
-    return float(np.degrees(np.sqrt(solid / n_dirs))), el
+    steps = []
+    for cells in (coarse, _closed_cells(coarse.reshape(180, 360))):
+        rows = np.flatnonzero(cells) // 360
+        el_c = np.radians(90.0 - (rows + 0.5))
+        solid = float(np.sum(np.cos(el_c))) * np.radians(1.0) ** 2
+        steps.append(0.1 if n_dirs < 10 or solid <= 0
+                     else float(np.degrees(np.sqrt(solid / n_dirs))))
+    return steps[0], steps[1], el
+
+
+def _closed_cells(occupied: NDArray[np.bool_], /) -> NDArray[np.bool_]:
+    """The occupied 1 degree cells (180 x 360, flat) with the holes one cell wide filled:
+    a morphological closing by 3 x 3 cells, wrapping around in azimuth."""
+    wide = np.pad(occupied, ((2, 2), (2, 2)), mode="wrap")
+    wide[:2] = wide[-2:] = False  # rows do not wrap over the poles
+    square = np.ones((3, 3), dtype=bool)
+    closed = ndimage.binary_erosion(ndimage.binary_dilation(wide, square), square,
+                                    border_value=1)[2:-2, 2:-2]
+    return (closed | occupied).ravel()
 
 
 #: The bin sizes the grid is chosen from: 0.1 degree times powers of 2^(1/16), 4.4 % apart.
@@ -150,16 +172,27 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
     above a building), the elevation step grows until no such gap is left, and the
     azimuth step shrinks to keep about the same rays per bin.
     """
-    step_deg, el = _step_and_elevations(points, scanner)
-    raster = scanner_raster(points, scanner, guess_deg=step_deg)
-    if raster is not None:
+    step_deg, closed_step, el = _step_estimates(points, scanner)
+    el_comb, az_comb = _combs(points, scanner, guess_deg=step_deg)
+    if el_comb is not None and az_comb is not None:
         ratio = raster_ratio(points_per_px)
-        el_comb, az_comb = raster
         deg_el, el0 = _aligned(el_comb, ratio)
         deg_az, az0 = _aligned(az_comb, ratio)
         if abs(deg_el / deg_az - 1.0) < SAME_STEP:
             deg_el = deg_az = float(np.sqrt(deg_az * deg_el))  # a square raster
         return Grid(deg_az, deg_el, az0, el0)
+    if el_comb is not None:
+        # A stepped scanner whose columns are no comb (the shared real room scans: rows
+        # 0.972 degrees apart, coherence 0.999; 315 columns 0.8-1.5 degrees apart). Its
+        # rays further apart than the 1 degree cells leave about one cell column in six
+        # empty, by chance and not for want of coverage: the open count ran 8 % short
+        # (0.783 against 0.851 degrees, 0.852-0.857 on 2-5 degree cells), and moved by
+        # 0.3 % with a 1 mm move of the scanner, which tipped room_scan1's bins between
+        # the ladder's 1.532 and 1.600 degree rungs; closed, by 0.02 %. Scans without
+        # an elevation comb keep the open count: closed, a spinning lidar's frame comes
+        # out 28 % coarser (0.726 against 0.931 degrees), and its bins were chosen on
+        # the open count.
+        step_deg = closed_step
     square = _snapped(step_deg, points_per_px)
     if len(el) < 1000:
         return Grid(square, square)
@@ -236,6 +269,14 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     coherence test count the rays alike: weighed, a spinning lidar's few far rings
     looked like a comb.
     """
+    el, az = _combs(points, scanner, guess_deg=guess_deg)
+    return None if el is None or az is None else (el, az)
+
+
+def _combs(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
+           guess_deg: float) -> tuple[Comb | None, Comb | None]:
+    """The combs of :func:`scanner_raster`, each None where there is none (the azimuths
+    are not searched where the elevations have none)."""
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) > RASTER_SAMPLE:
         # a random sample: every k-th point of a scan stored row by row can take every
@@ -248,17 +289,16 @@ def scanner_raster(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
     keep = (horiz > 0) | (rel[:, 2] != 0)
     rel, horiz = rel[keep], horiz[keep]
     if len(rel) < 1000 or not np.isfinite(guess_deg) or guess_deg <= 0:
-        return None
+        return None, None
     x_el = 90.0 - np.degrees(np.arctan2(rel[:, 2], horiz))
     r2 = np.einsum("ij,ij->i", rel, rel)
     el = _comb(x_el, guess_deg, r2)
     if el is None:
-        return None
+        return None, None
     x_az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) + 180.0
     # columns converge at the poles, where their azimuths say little
     mid = np.abs(x_el - 90.0) < 60.0
-    az = _comb(x_az[mid], guess_deg, r2[mid])
-    return None if az is None else (el, az)
+    return el, _comb(x_az[mid], guess_deg, r2[mid])
 
 
 def _comb(x_deg: NDArray[np.float64], guess_deg: float, weights: NDArray[np.float64], /,

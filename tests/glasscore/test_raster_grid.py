@@ -142,3 +142,38 @@ def test_near_rays_do_not_bend_the_fitted_raster():
     k = np.arange(int(360.0 / a.deg_az) + 1)
     shift = np.abs((b.az0_deg + k * b.deg_az) - (a.az0_deg + k * a.deg_az))
     assert shift.max() < 0.3 / 16  # a sixteenth of a step: rays keep their eighth clear
+
+
+def _stepped_rows_uneven_columns(seed: int = 0) -> np.ndarray:
+    """A scanner that steps its elevation evenly (0.972 degrees) and its head unevenly:
+    columns 0.78-1.4 degrees apart at random, as in the shared real room scans (no comb
+    in azimuth)."""
+    rng = np.random.default_rng(seed)
+    gaps = rng.choice([1.21, 1.21, 1.21, 0.78, 0.95, 1.05, 1.4], 400)
+    az = -179.7 + np.concatenate([[0.0], np.cumsum(gaps)])
+    az = az[az < 180.0]
+    el = 90.0 - (0.3 + np.arange(0.0, 180.0, 0.972))
+    el = el[(el > -60.0) & (el < 80.0)]
+    A, E = np.meshgrid(np.radians(az), np.radians(el))
+    d = np.column_stack([(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(),
+                         np.sin(E).ravel()])
+    return d * rng.uniform(2.0, 12.0, len(d))[:, None]
+
+
+def test_a_stepped_scanner_with_uneven_columns_gets_bins_of_its_true_step():
+    # Rays further apart than the 1 degree cells of the step estimate leave cells empty
+    # between them: the count ran 8 % short on the real rooms and tipped them between
+    # the ladder's rungs under 1 mm moves. Where the elevations lie on a comb, empty
+    # cells inside the covered field are closed.
+    from glasscore.physics.grid import snap_to_ladder
+
+    pts = _stepped_rows_uneven_columns()
+    solid = 2.0 * np.pi * (np.sin(np.radians(80.0)) - np.sin(np.radians(-60.0)))
+    true_step = np.degrees(np.sqrt(solid / len(pts)))
+    grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    assert grid.deg_az == grid.deg_el == pytest.approx(snap_to_ladder(2.0 * true_step))
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        d = rng.normal(size=3)
+        d *= 0.001 / np.linalg.norm(d)
+        assert auto_grid(pts, d, points_per_px=4.0) == grid
