@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import glasscore
@@ -64,6 +64,40 @@ def test_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(office, shif
     moved = glasscore.detect(scan.points, scanner=scanner + shift_mm / 1000.0,
                              intensity=scan.intensity)
     _assert_same(base, moved)
+
+
+@pytest.fixture(scope="module")
+def real_room() -> tuple[glasscore.Scan, glasscore.DetectionResult]:
+    """room_scan2 (a real PCL scan, coarse and without intensity) and its detection. Its
+    windows moved by 0.8-2.1 cm under 1 mm moves, and its window was lost under one,
+    before the wall planes settled and the rooms' bin size stopped tipping between the
+    ladder's rungs (physics/walls.py, physics/grid.py)."""
+    if not REAL_ROOM.is_file():
+        pytest.skip(f"shared real data not found at {REAL_ROOM}")
+    scan = glasscore.read_scan(REAL_ROOM)
+    base = glasscore.detect(scan.points, scanner=np.zeros(3))
+    assert len(base.windows) >= 3
+    return scan, base
+
+
+@settings(max_examples=3, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(shift_mm=_shift)
+# the move (0.82 mm) that tipped the room's bins onto the next rung and lost its window
+@example(shift_mm=np.array([0.7476377650221952, 0.16706831156621806, 0.2937108231698492]))
+def test_a_real_room_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(
+        real_room, shift_mm):
+    scan, base = real_room
+    _assert_same(base, glasscore.detect(scan.points, scanner=shift_mm / 1000.0))
+
+
+def test_a_real_rooms_points_rounded_a_kilometre_out_give_the_same_windows(real_room):
+    # The file's points are float32 already; held as float32 1 km from their origin
+    # (a shift CloudCompare would not suggest, so a rounding of up to 3e-5 m) they are not.
+    scan, base = real_room
+    rounded = (scan.points + 1000.0).astype(np.float32).astype(np.float64) - 1000.0
+    assert not np.array_equal(rounded, scan.points)
+    _assert_same(base, glasscore.detect(rounded, scanner=np.zeros(3)))
 
 
 def test_float32_sensor_position_gives_the_same_windows(office):
