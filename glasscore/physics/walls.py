@@ -290,7 +290,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     return walls
 
 
-#: Refits of a plane to its own inliers, at most (room_scan2's walls settle in 2-4).
+#: Refits of a plane to its own inliers, at most (the walls of the real rooms and the
+#: samples settle within 1-5).
 SETTLE_ROUNDS = 20
 
 
