@@ -43,14 +43,7 @@ def estimate_step_deg(points: NDArray[np.float64], scanner: NDArray[np.float64],
     scaled by k, which holds for any point order (but cannot see exact duplicates).
     Non-finite rows are skipped. One pass (:func:`glasscore.kernels.direction_pass`).
     """
-    return _step_and_elevations(points, scanner)[0]
-
-
-def _step_and_elevations(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
-                         ) -> tuple[float, NDArray[np.float64]]:
-    """:func:`estimate_step_deg`, and the elevations (degrees) of the points it used."""
-    step, _, el = _step_estimates(points, scanner)
-    return step, el
+    return _step_estimates(points, scanner)[0]
 
 
 def _step_estimates(points: NDArray[np.float64], scanner: NDArray[np.float64], /,
