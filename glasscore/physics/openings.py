@@ -577,8 +577,7 @@ def _completed_to_grid(ops: list[Opening], wall: Wall, proj: Projection,
     # Pieces that are no opening by themselves (under min_size_m across: a sliver of
     # through pixels in a transom's strip, which a 0.6 mm move of the scanner can make
     # or lose on the hall sample) do not hold a strip against its pane.
-    panes = [o for o in ops if min(o.box[1] - o.box[0], o.box[3] - o.box[2])
-             >= params.min_size_m]
+    panes = [o for o in ops if large_enough(o, params.min_size_m)]
     for op in ops:
         box = list(op.box)
         for axis in (0, 1):
