@@ -29,6 +29,7 @@ from glasscore.physics.kinds import decide_kind, ghost_points, opening_score
 from glasscore.physics.openings import (
     Opening,
     large_enough,
+    pixel_extent,
     pixel_size,
     refine_box,
     split_at_frames,
@@ -192,7 +193,8 @@ def _refined(openings: list[Opening], walls: list[Wall], points: NDArray[np.floa
         footprint = (pixel_size(op, 0), pixel_size(op, 1))
         rel = points[idx] - scanner
         if refine:
-            op = refine_box(op, walls[op.wall], rel, footprint_m=footprint)
+            op = refine_box(op, walls[op.wall], rel, footprint_m=footprint,
+                            extent=pixel_extent(proj, walls[op.wall], op.pixels))
             if not large_enough(op, min_size_m):
                 continue  # kept for its edges to be found, and they were not
         if not split:

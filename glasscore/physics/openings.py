@@ -193,17 +193,43 @@ def _pixel_dirs(proj: Projection, flat: NDArray[np.int64], du: float = 0.5,
     return proj.direction_of(cols + du, rows + dv)
 
 
-def _opening_from_pixels(proj: Projection, wall: Wall, k: int,
-                         comp: NDArray[np.int64]) -> Opening | None:
+def _pixel_corners(proj: Projection, wall: Wall, comp: NDArray[np.int64],
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """The four corners of each pixel of ``comp`` on the wall's plane: ``u`` and ``z``,
+    (P, 4) each; None where a pixel's ray misses the plane."""
     corners = []
     for du, dv in ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)):
         d = _pixel_dirs(proj, comp, du, dv)
-        t = wall.c / (d @ wall.normal)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = wall.c / (d @ wall.normal)
         corners.append(d * t[:, None])
-    cu = np.stack([c @ wall.u_axis for c in corners], axis=1)  # (P, 4)
+    cu = np.stack([c @ wall.u_axis for c in corners], axis=1)
     cz = np.stack([c[:, 2] for c in corners], axis=1)
     if not (np.isfinite(cu).all() and np.isfinite(cz).all()):
         return None
+    return cu, cz
+
+
+def pixel_extent(proj: Projection, wall: Wall, comp: NDArray[np.int64],
+                 ) -> tuple[float, float, float, float] | None:
+    """The whole extent (u0, u1, z0, z1) of the pixels ``comp`` on the wall, none
+    trimmed; None where a pixel's ray misses the plane."""
+    corners = _pixel_corners(proj, wall, comp)
+    if corners is None:
+        return None
+    cu, cz = corners
+    return float(cu.min()), float(cu.max()), float(cz.min()), float(cz.max())
+
+
+def _opening_from_pixels(proj: Projection, wall: Wall, k: int,
+                         comp: NDArray[np.int64]) -> Opening | None:
+    corners = _pixel_corners(proj, wall, comp)
+    if corners is None:
+        return None
+    cu, cz = corners  # (P, 4)
+    # A large opening's box leaves out the outermost half per cent of its pixels'
+    # corners (a stray pixel at its edge); refine_box walks from it out to where the
+    # points say the edge is, up to REFINE_REACH_PX beyond all of them.
     q = 0.005 if len(comp) > 400 else 0.0
     u0, u1 = np.quantile(cu, [q, 1 - q])
     z0, z1 = np.quantile(cz, [q, 1 - q])
@@ -659,7 +685,8 @@ REFINE_REACH_PX = 2
 
 
 def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
-               *, footprint_m: tuple[float, float]) -> Opening:
+               *, footprint_m: tuple[float, float],
+               extent: tuple[float, float, float, float] | None = None) -> Opening:
     """The opening's box with each edge moved to where the points say it is.
 
     The pixel box is as coarse as the grid: an edge pixel that is part wall, part
@@ -673,9 +700,13 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
     onto the next pane, or not, as one return fell 2 mm either side of the face's
     depth); points further in front (occluders) say nothing. Outwards from each edge,
     in strips ``1 / REFINE_STRIPS_PER_PIXEL`` of a pixel's ``footprint_m`` (along u,
-    along z) wide, the edge moves to the outer side of each strip where the opening's
-    points are the majority, up to the first strip where the wall's are, and at most two
-    pixels.
+    along z) wide, the edge moves past each strip where the opening's points are the
+    majority, up to the first strip where the wall's are, and at most
+    ``REFINE_REACH_PX`` pixels beyond the outer of the box's edge and ``extent`` (the
+    whole extent of the opening's pixels, of which the box may leave a few out). It
+    goes half a strip beyond the strip's outermost opening point: on the scanner's
+    raster, where the rays lie in the strips' middles, the strip's outer side; off it,
+    with the rays, not by a strip as a column of them crosses a strip's boundary.
     Strips with no point are passed over. Edges only move outwards: a pane that returns
     points close to the wall's face (a flush pane) looks like wall here, so the points
     cannot show that the pixel box is too large.
@@ -693,7 +724,15 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
         sign = -1.0 if side % 2 == 0 else 1.0  # outwards: -u, +u, -z, +z
         edge = box[side]
         pos = sign * (along - edge)  # > 0 outside the box
-        for k in range(REFINE_REACH_PX * REFINE_STRIPS_PER_PIXEL):
+        # The reach counts from the outer of the box's edge and its pixels' (the box
+        # may leave a few out): the walk then ends at the same place whichever of the
+        # edge's sparse pixels the box kept. It did not on room_scan1: its passage's
+        # bottom row held one pixel and the row above two or three, the box's edge
+        # moved a row as a 1 mm move of the scanner took the third, and the walk, over
+        # floor returns behind the wall all the way, ended 6 cm higher or lower.
+        beyond = 0.0 if extent is None else max(0.0, sign * (extent[side] - edge))
+        n_strips = int(np.ceil(beyond / strip - 1e-9)) + REFINE_REACH_PX * REFINE_STRIPS_PER_PIXEL
+        for k in range(n_strips):
             in_strip = across & (pos >= k * strip) & (pos < (k + 1) * strip)
             n_deep = int(np.count_nonzero(in_strip & deep))
             n_face = int(np.count_nonzero(in_strip & face))
@@ -701,7 +740,12 @@ def refine_box(op: Opening, wall: Wall, rel: NDArray[np.float64], /,
                 continue
             if n_deep <= n_face:
                 break  # the wall's face beyond the box: the edge is found
-            box[side] = edge + sign * (k + 1) * strip
+            # Half a strip beyond the strip's outermost opening point. Off the raster a
+            # column of rays may lie on a strip's boundary: room_scan1's passage W2 had
+            # an edge one strip (2.7 cm) further out, or not, as a 1 mm move took it
+            # from one strip to the next.
+            outer = float(pos[in_strip & deep].max()) + 0.5 * strip
+            box[side] = edge + sign * outer
     u0, u1 = max(box[0], wall.u_range[0]), min(box[1], wall.u_range[1])
     z0, z1 = max(box[2], wall.z_range[0]), min(box[3], wall.z_range[1])
     if u1 - u0 <= 0 or z1 - z0 <= 0:

@@ -145,6 +145,46 @@ def test_refine_box_grows_to_the_opening_and_stops_at_the_wall():
     assert wide.box == pytest.approx((-0.4, 0.4, -0.4, 0.4))
 
 
+def test_refine_box_ends_at_the_same_place_whichever_sparse_edge_pixel_the_box_kept():
+    # A passage to the floor: returns behind the wall all the way below the box. The
+    # box of a large opening leaves out its outermost few pixel corners, so as one
+    # pixel more or less sits in the sparse bottom row, its edge moves by a row (0.1 m
+    # here); the walk, counted from the pixels' whole extent, ends at the same place.
+    uu, zz = np.meshgrid(np.arange(-1.0, 1.0, 0.02), np.arange(-1.5, 0.5, 0.02))
+    u, z = uu.ravel(), zz.ravel()
+    depth = np.where(np.abs(u) < 0.3, 0.5, 0.0)
+    rel = _points_on_wall(u, z, depth)
+    extent = (-0.3, 0.3, -0.3, 0.3)
+    kept = refine_box(_opening((-0.3, 0.3, -0.3, 0.3)), WALL, rel, footprint_m=(0.1, 0.1),
+                      extent=extent).box
+    trimmed = refine_box(_opening((-0.3, 0.3, -0.2, 0.3)), WALL, rel,
+                         footprint_m=(0.1, 0.1), extent=extent).box
+    assert trimmed[2] == pytest.approx(kept[2], abs=0.005)
+    assert kept[2] == pytest.approx(-0.5, abs=0.02)  # two pixels beyond the extent
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_refine_box_edge_follows_a_column_of_rays_that_sits_on_a_strips_boundary(side):
+    # Off the scanner's raster, a column of rays may lie where two strips meet. A move
+    # of 0.2 mm takes it from one strip to the next; the edge moves with it, not by a
+    # strip (1.4 cm here), as it did when each edge went to its strip's outer side.
+    strip = 0.1 / 7
+    zs = np.arange(-0.2, 0.2, 0.02)
+    edges = []
+    for nudge in (-1e-4, 1e-4):
+        at = 0.3 + 4 * strip + nudge  # the column of rays through the opening
+        u = np.concatenate([np.full_like(zs, side * 0.25), np.full_like(zs, side * at),
+                            np.full_like(zs, side * 0.45)])  # then the wall's face
+        z = np.tile(zs, 3)
+        depth = np.concatenate([np.full(2 * len(zs), 0.4), np.zeros(len(zs))])
+        rel = _points_on_wall(u, z, depth)
+        box = refine_box(_opening((-0.3, 0.3, -0.2, 0.2)), WALL, rel,
+                         footprint_m=(0.1, 0.1)).box
+        edges.append(box[1] if side > 0 else -box[0])
+    assert edges[0] > 0.3 + 4 * strip  # it moved out past the column
+    assert abs(edges[1] - edges[0]) < 0.001
+
+
 def test_each_new_piece_of_evidence_can_be_switched_off():
     passage = _reflecting(0.3, 0.07, floor_gap_m=0.1, top_above_floor_m=2.3, sill_on_wall=0.0)
     no_rule = dataclasses.replace(PARAMS, passage_rule=False)

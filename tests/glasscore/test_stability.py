@@ -66,15 +66,20 @@ def test_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(office, shif
     _assert_same(base, moved)
 
 
-@pytest.fixture(scope="module")
-def real_room() -> tuple[glasscore.Scan, glasscore.DetectionResult]:
-    """room_scan2 (a real PCL scan, coarse and without intensity) and its detection. Its
-    windows moved by 0.8-2.1 cm under 1 mm moves, and its window was lost under one,
-    before the wall planes settled and the rooms' bin size stopped tipping between the
-    ladder's rungs (physics/walls.py, physics/grid.py)."""
-    if not REAL_ROOM.is_file():
-        pytest.skip(f"shared real data not found at {REAL_ROOM}")
-    scan = glasscore.read_scan(REAL_ROOM)
+@pytest.fixture(scope="module", params=["room_scan2", "room_scan1"])
+def real_room(request) -> tuple[glasscore.Scan, glasscore.DetectionResult]:
+    """A real PCL scan of a room (coarse, without intensity) and its detection.
+    room_scan2's windows moved by 0.8-2.1 cm under 1 mm moves, and its window was lost
+    under one, before the wall planes settled and the rooms' bin size stopped tipping
+    between the ladder's rungs (physics/walls.py, physics/grid.py). room_scan1's
+    passages then still moved by 1.3-3.3 cm under 7 of 24 moves, before the edge
+    refinement's walk stopped depending on which sparse edge pixels the pixel box kept
+    and on which side of a strip's boundary a column of rays fell
+    (physics/openings.py, refine_box)."""
+    path = REAL_ROOM.with_name(f"{request.param}.pcd")
+    if not path.is_file():
+        pytest.skip(f"shared real data not found at {path}")
+    scan = glasscore.read_scan(path)
     base = glasscore.detect(scan.points, scanner=np.zeros(3))
     assert len(base.windows) >= 3
     return scan, base
@@ -83,8 +88,12 @@ def real_room() -> tuple[glasscore.Scan, glasscore.DetectionResult]:
 @settings(max_examples=3, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(shift_mm=_shift)
-# the move (0.82 mm) that tipped the room's bins onto the next rung and lost its window
+# the move (0.82 mm) that tipped room_scan2's bins onto the next rung and lost its window
 @example(shift_mm=np.array([0.7476377650221952, 0.16706831156621806, 0.2937108231698492]))
+# room_scan1: the move that took a pixel from its passage's sparse bottom row (3.3 cm),
+# and one that took a column of rays over a strip's boundary at the other's side (1.3 cm)
+@example(shift_mm=np.array([0.34860232469229985, 0.8287936815703107, 0.33332292265399877]))
+@example(shift_mm=np.array([-0.31511050821301534, 0.2441619890827398, 0.6411910574323595]))
 def test_a_real_room_scanner_moved_by_up_to_a_millimetre_gives_the_same_windows(
         real_room, shift_mm):
     scan, base = real_room
@@ -211,9 +220,9 @@ def test_a_real_rooms_passage_keeps_its_far_end_on_fixed_bins():
     normal, and the wall runs past it on returns 3.7-4.3 cm from its plane. On the
     1.532 degree bins of the given position, a 0.96 mm move took them out of the band of
     the wall's first refit, the wall ended short and the passage's centre moved by
-    20.7 cm; the wall's extent now takes the points near its settled plane too. (With the
-    automatic grid the same moves tip the bins onto the next rung, which still moves
-    the windows by 10 cm: docs/results.md, "What is left".)"""
+    20.7 cm; the wall's extent now takes the points near its settled plane too. (The
+    automatic grid then tipped the bins onto the next rung under the same moves, until
+    the step estimate closed the scanner's empty cells: physics/grid.py.)"""
     import dataclasses
 
     path = REAL_ROOM.with_name("room_scan1.pcd")
