@@ -61,7 +61,9 @@ def check_out_dir(out_dir: Path, /, *, overwrite: bool) -> None:
             "pass --overwrite to replace its glasscore outputs"
         )
     # The outputs are staged beside --out and moved in: both must be writable, which is
-    # checked now rather than after the whole detection has run.
+    # checked now rather than after the whole detection has run. The permission bits
+    # are not enough: root passes os.access on /proc and on a filesystem that refuses
+    # every new file, so a folder is made there and removed.
     for folder in (out_dir.parent, out_dir):
         probe = folder
         while not probe.exists() and probe != probe.parent:
@@ -70,6 +72,11 @@ def check_out_dir(out_dir: Path, /, *, overwrite: bool) -> None:
             raise OutputError(f"cannot write into {str(probe)!r} (read-only, or no "
                               f"permission) for --out {str(out_dir)!r}; choose another "
                               "folder")
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".glasscore-probe-", dir=probe))
+        except OSError as exc:
+            raise OutputError(f"cannot write into {str(probe)!r} ({exc.strerror or exc}) "
+                              f"for --out {str(out_dir)!r}; choose another folder") from None
 
 
 @contextmanager

@@ -231,6 +231,44 @@ def test_an_unwritable_out_is_refused_before_the_work_starts(tmp_path, capsys, m
     assert len(err) == 1 and err[0].startswith("error: cannot write into")
 
 
+def test_an_out_where_no_folder_can_be_made_is_refused_before_the_work_starts(
+        tmp_path, capsys, monkeypatch):
+    """Root passes access(2) on /proc, and on a filesystem that refuses every new file;
+    --out /proc/x ended in a FileNotFoundError traceback after the whole detection."""
+    import glasscore.cli as cli
+    import glasscore.outputs as outputs
+
+    def no_detect(*args, **kwargs):
+        raise AssertionError("detection ran although --out cannot be written")
+
+    def refuse(*args, **kwargs):
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(outputs.tempfile, "mkdtemp", refuse)
+    monkeypatch.setattr(cli, "detect", no_detect)
+    src = Path(__file__).parents[2] / "sample_data" / "office" / "office.laz"
+    assert main(["detect", str(src), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: cannot write into")
+    assert "Read-only file system" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_write_refused_during_the_work_gives_one_line_and_no_partial_output(
+        tmp_path, capsys, monkeypatch):
+    import glasscore.outputs as outputs
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device", "windows.obj")
+
+    monkeypatch.setattr(outputs, "windows_obj", disk_full)
+    src = Path(__file__).parents[2] / "sample_data" / "office" / "office.laz"
+    assert main(["detect", str(src), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: windows.obj: No space left on device"]
+    assert list(tmp_path.iterdir()) == []
+
+
 # ---------------------------------------------------------------- a CLI that explains itself
 def test_detect_help_gives_the_default_lookup_order_outputs_and_exit_codes(capsys):
     with pytest.raises(SystemExit) as exc:
