@@ -64,7 +64,9 @@ def read_ply(p: Path) -> Scan:
         _, count, props = elements[0]
         if any(t == "list" for _, t in props):
             raise InputFileError(f"{p.name!r}: list properties on vertices are not supported")
-        if fmt == "ascii":
+        if fmt == "ascii" and count == 0:  # no vertices: the empty cloud's own message
+            cols = {n: np.zeros(0) for n, _ in props}
+        elif fmt == "ascii":
             table = np.loadtxt(fh, max_rows=count, ndmin=2, dtype=np.float64)
             if table.shape[0] != count or table.shape[1] < len(props):
                 raise InputFileError(f"{p.name!r}: PLY has fewer vertex values than declared")

@@ -150,6 +150,21 @@ def test_ply_round_trip(tmp_path, cloud, binary):
     assert np.array_equal(props["scalar_glass_window_id"], ids)
 
 
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian"])
+def test_a_ply_without_vertices_is_an_empty_cloud_not_a_short_file(tmp_path, fmt, capsys):
+    # the ASCII one said "PLY has fewer vertex values than declared"
+    from glasscore.cli import main
+
+    path = tmp_path / "none.ply"
+    path.write_bytes(f"ply\nformat {fmt} 1.0\nelement vertex 0\nproperty float x\n"
+                     "property float y\nproperty float z\nend_header\n".encode())
+    assert len(read_scan(path).points) == 0
+    assert main(["detect", str(path), "--scanner", "0", "0", "0",
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the cloud is empty" in err[0]
+
+
 def _pcd_header(n, mode):
     return (f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\n"
             f"COUNT 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\n"
