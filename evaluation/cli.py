@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from glasscore.errors import GlassError
+from glasscore.errors import GlassError, describe_os_error
 from glasscore.params import DEFAULT_PRESET
 
 __all__ = ["main"]
@@ -256,9 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"error: {exc.filename or ''}: {exc.strerror or exc}".replace("error: : ",
-                                                                          "error: "),
-              file=sys.stderr)
+        print(f"error: {describe_os_error(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -22,7 +22,12 @@ from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
 from glasscore.building import count_scans
-from glasscore.errors import GlassError, ParameterError, ScannerPositionError
+from glasscore.errors import (
+    GlassError,
+    ParameterError,
+    ScannerPositionError,
+    describe_os_error,
+)
 from glasscore.io import Scan, read_scan, read_sidecar_scanner
 from glasscore.outputs import check_out_dir, resolve_scanner, write_outputs
 from glasscore.params import (
@@ -526,8 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         # the system refused a read or a write the checks before the work could not
         # foresee (the disk full, a folder removed meanwhile): one line, no traceback
-        where = f"{exc.filename}: " if exc.filename else ""
-        sys.stderr.write(f"error: {where}{exc.strerror or exc}\n")
+        sys.stderr.write(f"error: {describe_os_error(exc)}\n")
         return 2
     finally:
         logging.captureWarnings(False)

@@ -37,3 +37,10 @@ class OutputError(GlassError):
 
 class Cancelled(GlassError):
     """Raised by a progress callback to stop a running detection cleanly."""
+
+
+def describe_os_error(exc: OSError, /) -> str:
+    """The ``error:`` line's message for an OSError the system raised: the file it
+    concerns, if any, and what the system said."""
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"{where}{exc.strerror or exc}"
