@@ -54,7 +54,12 @@ from glasscore.io import (
     write_ply,
 )
 from glasscore.io.atomic import write_at
-from glasscore.io.las import las_part_header, las_part_records, start_las_from_parts
+from glasscore.io.las import (
+    las_part_header,
+    las_part_records,
+    start_las_from_parts,
+    write_labelled_las_groups,
+)
 from glasscore.io.ply import ply_part_records, ply_record_size, start_ply_from_parts
 from glasscore.io.scan import first_line
 from glasscore.outputs import move_into, staging, windows_obj, write_images
@@ -514,6 +519,7 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
     Returns the paths written by role, the ``windows.json`` document and the fused
     windows.
     """
+    all_jobs = list(jobs)
     jobs = [j for j in jobs if j.index in results]
     per = [(j.index, [Window.from_json(w) for w in results[j.index]["windows"]]) for j in jobs]
     fused = fuse_windows(per)
@@ -610,13 +616,16 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
             off = start_ply_from_parts(stage / names["ply"], n_points=sum(n_all),
                                        scalars=LABELS)
             targets["ply"] = (str(stage / names["ply"]), off, ply_record_size(LABELS))
-        if clean:
+        if clean and stations is None:
+            # (a LAS input's clean cloud is its own records less the ghosts, written
+            # below in its order with its header, as its labelled copy is)
             off = start_las_from_parts(stage / names["clean"], las_part_header(bounds, LABELS),
                                        sum(n_clean), bounds)
             targets["clean"] = (str(stage / names["clean"]), off, header.point_format.size)
         spec = PartSpec(bounds=bounds, grow_m=params.label.grow_m, slab_m=params.label.slab_m,
                         per_scan=per_scan, stem=stem, targets=targets,
-                        labels_only=stations is not None and not per_scan)
+                        labels_only=stations is not None and not per_scan,
+                        input_order=stations is not None)
         starts = np.concatenate([[0], np.cumsum(n_all)]).astype(int)
         clean_starts = np.concatenate([[0], np.cumsum(n_clean)]).astype(int)
         futures = {client.submit(write_scan_part, j, str(cache_dir), str(parts_dir),
@@ -635,11 +644,12 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
             done += 1
             if progress is not None:
                 progress(f"write {done}/{len(jobs)}", done / len(jobs))
+        if stations is not None:
+            _write_las_stations(stage, source, all_jobs, stations, cache_dir, parts_dir,
+                                done={j.index for j in jobs}, stem=stem,
+                                per_scan=per_scan, clean=clean)
         if per_scan:
             os.replace(parts_dir / "scans", stage / "scans")
-        elif stations is not None:
-            _write_las_stations(stage / names["las"], stage / names["ply"], source, jobs,
-                                stations, cache_dir, parts_dir)
         shutil.rmtree(parts_dir)
         move_into(stage, out, names.values())
         for stale in (f"{stem}_clean.las",) if not clean else ():
@@ -706,30 +716,59 @@ def _scan_entry(scan: dict[str, Any], *, per_scan: bool, stem: str) -> dict[str,
     return entry
 
 
-def _write_las_stations(las_path: Path, ply_path: Path, source: Path,
-                        jobs: Sequence[ScanJob], stations: LasStations, cache_dir: Path,
-                        parts_dir: Path) -> None:
-    """The labelled copy of a multi-station LAS: the input's records in its order (every
-    field kept, :func:`write_labelled_las`), each point with its station's labels; and
-    the PLY of the same points in the same order."""
+def _write_las_stations(stage: Path, source: Path, jobs: Sequence[ScanJob],
+                        stations: LasStations, cache_dir: Path, parts_dir: Path, *,
+                        done: set[int], stem: str, per_scan: bool, clean: bool) -> None:
+    """The labelled copies of a multi-station LAS (a registered survey or a mobile run's
+    slices), made from the input's own records in its order (every field, the raw
+    coordinates, the header's scales, offsets and point format kept:
+    :func:`write_labelled_las_groups`), each point with its station's labels:
+
+    - merged: ``<stem>_glass.las`` and the PLY of the same points in the same order;
+    - ``per_scan``: each station's ``scans/<stem>_scan<index>_glass.las`` (its PLY the
+      station's part wrote);
+    - ``clean``: ``<stem>_clean.las``, the input less the ghost points.
+
+    ``jobs`` are all the plan's stations; those not in ``done`` failed (``--skip-failed``):
+    their points stay in the merged copies, unlabelled, so every input point is in every
+    merged output, at its own place.
+    """
     from glasscore.io import LasSource
 
     assert stations.ids is not None
     n = stations.ids.shape[0]
     full = {name: np.zeros(n, dtype=dt) for name, dt in LABELS.items()}
     xyz = np.zeros((n, 3), dtype=np.float64)
+    ghost = np.zeros(n, dtype=bool)
+    station = np.full(n, -1, dtype=np.int64)
+    ran = [j for j in jobs if j.index in done]
     for j in jobs:
         rows = np.load(cache_dir / "stations" / j.key / "rows.npy")
+        xyz[rows] = np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r")
+        if j.index not in done:
+            continue
         with np.load(parts_dir / f"{j.index}.labels.npz") as z:
             for name in LABELS:
                 full[name][rows] = z[name]
-        xyz[rows] = np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r")
-    # write_labelled_las copies the file's records and needs only their count from the
-    # scan: a zero-copy (n, 3) view stands for the points.
-    scan = Scan(points=np.broadcast_to(np.zeros(3), (n, 3)), intensity=None, scanner=None,
-                source=source, las_source=LasSource.of(source, n))
-    write_labelled_las(las_path, scan, full)
-    write_ply(ply_path, xyz, scalars=full)
+        with np.load(cache_dir / j.key / "labels.npz") as z:
+            if z["ghost"].size:
+                ghost[rows] = z["ghost"]
+        station[rows] = ran.index(j)
+    scan = Scan(points=xyz, intensity=None, scanner=None, source=source,
+                las_source=LasSource.of(source, n))
+    paths: list[Path] = []
+    group = np.full(n, -1, dtype=np.int64)
+    if per_scan:
+        paths = [parts_dir / "scans" / f"{stem}_scan{j.index}_glass.las" for j in ran]
+        group = station
+    if clean:
+        # A point belongs to one file of a pass: the clean copy gets a pass of its own.
+        write_labelled_las(stage / f"{stem}_clean.las", scan, full, keep=~ghost)
+    if not per_scan:
+        write_labelled_las(stage / f"{stem}_glass.las", scan, full)
+        write_ply(stage / f"{stem}_glass.ply", xyz, scalars=full)
+    elif paths:
+        write_labelled_las_groups(paths, scan, full, group=group)
 
 
 @dataclass(frozen=True)
@@ -748,6 +787,9 @@ class PartSpec:
     #: The files parts are written into: role (``las``, ``ply``, ``clean``) -> (path,
     #: offset of the first record, record size).
     targets: dict[str, tuple[str, int, int]]
+    #: The input is a LAS of stations: each part saves its labels, and the client writes
+    #: the LAS copies from the input's records (each station's own, with ``per_scan``).
+    input_order: bool = False
 
 
 @dataclass(frozen=True)
@@ -794,16 +836,18 @@ def _write_scan_part(job: ScanJob, cache: Path, parts: Path, labels: ScanLabels,
     lab = {"glass_window_id": wid, "glass_score": labels.score_lut[wid],
            "glass_candidate_id": np.where(cand > 0, cand + labels.cand_offset,
                                           0).astype(np.int32)}
-    if spec.labels_only:
+    if spec.input_order:
         np.savez(parts / f"{job.index}.labels.npz", **lab)
+    if spec.labels_only:
         return {"n": int(pts.shape[0])}
     header = las_part_header(spec.bounds, LABELS)
     if spec.per_scan:
         base = parts / "scans" / f"{spec.stem}_scan{job.index}_glass"
-        off = start_las_from_parts(base.with_suffix(".las"), header, pts.shape[0],
-                                   spec.bounds)
-        write_at(base.with_suffix(".las"), off,
-                 las_part_records(header, pts, scan.intensity, lab, job.index))
+        if not spec.input_order:  # (else made from the input's records by the client)
+            off = start_las_from_parts(base.with_suffix(".las"), header, pts.shape[0],
+                                       spec.bounds)
+            write_at(base.with_suffix(".las"), off,
+                     las_part_records(header, pts, scan.intensity, lab, job.index))
         write_ply(base.with_suffix(".ply"), pts, scalars=lab)
     n = pts.shape[0]
     inten = scan.intensity

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -307,18 +308,43 @@ def write_labelled_las(path: str | os.PathLike[str], scan: Scan, /,
     keep : ndarray of shape (N,), bool, optional
         Write only these points.
     """
+    n = scan.points.shape[0]
+    group = (np.zeros(n, dtype=np.int64) if keep is None
+             else np.where(np.asarray(keep, dtype=bool), 0, -1))
+    write_labelled_las_groups([path], scan, labels, group=group)
+
+
+def write_labelled_las_groups(paths: Sequence[str | os.PathLike[str]], scan: Scan, /,
+                              labels: Mapping[str, NDArray[Any]], *,
+                              group: NDArray[np.integer[Any]]) -> None:
+    """:func:`write_labelled_las` into several files in one pass over the input: point
+    ``i`` goes into ``paths[group[i]]`` (none where ``group[i]`` is -1), in the input's
+    order. Each file is written atomically; all of them or none are there afterwards.
+
+    Parameters
+    ----------
+    paths : sequence of path-like, one per group
+    labels : mapping of name to ndarray of shape (N,)
+    group : ndarray of shape (N,), int, in -1 .. len(paths) - 1
+    """
     src = scan.las_source
     n = scan.points.shape[0]
+    group = np.asarray(group)
+    if group.shape != (n,):
+        raise ValueError(f"group must have shape ({n},), got {group.shape}")
     if src is None or src.point_count != n or not src.unchanged():
         if src is not None:
             log.warning("%s changed since it was read: writing the points from memory "
                         "(x, y, z, intensity and labels only)", src.path.name)
-        write_las(path, scan.points, intensity=scan.intensity, extra=labels, keep=keep)
+        for k, path in enumerate(paths):
+            write_las(path, scan.points, intensity=scan.intensity, extra=labels,
+                      keep=group == k)
         return
     import laspy
 
     labels = {name: np.asarray(values) for name, values in labels.items()}
-    with laspy.open(src.path) as reader:
+    finals = [Path(p) for p in paths]
+    with laspy.open(src.path) as reader, ExitStack() as stack:
         header = reader.header.copy()
         if (header.version.major, header.version.minor) < (1, 4):
             header.set_version_and_point_format(laspy.header.Version(1, 4),
@@ -338,25 +364,35 @@ def write_labelled_las(path: str | os.PathLike[str], scan: Scan, /,
         same_start = all(dst_dtype.fields[name][1] == src_dtype.fields[name][1]
                          for name in src_dtype.names)
         buf = np.zeros(min(LAS_CHUNK, n), dtype=dst_dtype)  # reused for every chunk
-        with atomic_path(Path(path)) as tmp, laspy.open(
-                tmp, mode="w", header=header,
-                do_compress=Path(path).suffix.lower() == ".laz") as writer:
-            start = 0
-            for chunk in reader.chunk_iterator(LAS_CHUNK):
-                stop = start + len(chunk)
-                if stop > n:
-                    raise InputFileError(f"{src.path.name!r} holds more points than were read")
-                arr = buf[:len(chunk)]
-                if same_start:
-                    arr.view(base)["base"] = chunk.array.view(f"V{src_dtype.itemsize}")
-                else:
-                    for name in src_dtype.names:
-                        arr[name] = chunk.array[name]
-                rec = laspy.PackedPointRecord(arr, header.point_format)
-                for name, values in labels.items():
-                    rec[name] = values[start:stop]
-                if keep is not None:
-                    rec = rec[keep[start:stop]]
-                if len(rec):
-                    writer.write_points(rec)
-                start = stop
+        writers = []
+        for final in finals:
+            tmp = stack.enter_context(atomic_path(final))
+            writers.append(stack.enter_context(laspy.open(
+                tmp, mode="w", header=header.copy(),
+                do_compress=final.suffix.lower() == ".laz")))
+        start = 0
+        for chunk in reader.chunk_iterator(LAS_CHUNK):
+            stop = start + len(chunk)
+            if stop > n:
+                raise InputFileError(f"{src.path.name!r} holds more points than were read")
+            arr = buf[:len(chunk)]
+            if same_start:
+                arr.view(base)["base"] = chunk.array.view(f"V{src_dtype.itemsize}")
+            else:
+                for name in src_dtype.names:
+                    arr[name] = chunk.array[name]
+            rec = laspy.PackedPointRecord(arr, header.point_format)
+            for name, values in labels.items():
+                rec[name] = values[start:stop]
+            g = group[start:stop]
+            if len(writers) == 1:
+                part = rec if np.all(g == 0) else rec[g == 0]
+                if len(part):
+                    writers[0].write_points(part)
+            else:  # each group's points of the chunk, in the input's order
+                order = np.argsort(g, kind="stable")
+                cuts = np.searchsorted(g[order], np.arange(-1, len(writers) + 1))
+                for k, writer in enumerate(writers):
+                    if cuts[k + 2] > cuts[k + 1]:
+                        writer.write_points(rec[order[cuts[k + 1]:cuts[k + 2]]])
+            start = stop
