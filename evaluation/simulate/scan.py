@@ -577,9 +577,12 @@ def _trace_step(tracer: Tracer, phys: PhysicsParams, rows: NDArray[np.intp],
     t_off, i_off = tracer.trace_general(origin, dirs, exclude=excl_off)
     idx = np.concatenate([i_on, i_off])
     tot = np.concatenate([t_on, path + t_off])
-    hit = np.concatenate([d0 * t_on[:, None], origin + dirs * t_off[:, None]])
     alive = (idx >= 0) & (tot <= phys.max_range_m)
-    return idx[alive], tot[alive], hit[alive], alive
+    # (a ray that hit nothing has an infinite t: only the live rays' hits are placed)
+    on, off = alive[:t_on.size], alive[t_on.size:]
+    hit = np.concatenate([d0[on] * t_on[on, None],
+                          origin[off] + dirs[off] * t_off[off, None]])
+    return idx[alive], tot[alive], hit, alive
 
 
 def _record_returns(scene: Scene, d0: NDArray[np.float64], rows: NDArray[np.intp],
