@@ -76,6 +76,13 @@ FIT_COS = 0.34
 EDGE = 0.3
 
 
+def _finite_rows(pts: NDArray[np.float64], /) -> NDArray[np.float64]:
+    """The rows of ``pts`` with finite coordinates: ``pts`` itself when all are (a
+    boolean index would copy the whole cloud)."""
+    finite = np.all(np.isfinite(pts), axis=1)
+    return pts if finite.all() else pts[finite]
+
+
 @dataclass(frozen=True)
 class StationEstimate:
     """The estimated position, its uncertainty and the residuals' robust spread."""
@@ -97,6 +104,11 @@ class StationEstimate:
         return out
 
 
+#: A fit whose position uncertainty exceeds this found no scanner at all: the density
+#: law fits as well from a kilometre away, where every range is alike (an evenly thinned
+#: cloud); its sigma is then not a measurement worth printing.
+NO_FIT_SIGMA_M = 1000.0
+
 #: Points on planar patches the estimate needs at least (a cloud of scattered points has
 #: none, and no density law to fit).
 MIN_PLANAR = 200
@@ -113,7 +125,7 @@ def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> Stati
     from scipy.optimize import least_squares
 
     pts = as_points(points)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    pts = _finite_rows(pts)
     if len(pts) < 1000:
         raise ScannerPositionError(f"{len(pts)} points are too few to estimate the "
                                    "scanner position (at least 1000)")
@@ -169,7 +181,13 @@ def estimate_station(points: NDArray[np.floating], /, *, seed: int = 0) -> Stati
         sigma = float(np.sqrt(max(np.trace(cov[:3, :3]), 0.0)))
     except np.linalg.LinAlgError:
         sigma = float("inf")
-    if not np.isfinite(sigma) or spread > MAX_SPREAD or sigma > MAX_SIGMA_M:
+    if not np.isfinite(sigma) or sigma > NO_FIT_SIGMA_M:
+        # (the fit ran off to where every range is alike: a figure would mean nothing)
+        raise ScannerPositionError(
+            "the points do not show where they were scanned from: their density does not "
+            "fall with range from any one place (a cloud thinned or resampled to an even "
+            "spacing has lost that)")
+    if spread > MAX_SPREAD or sigma > MAX_SIGMA_M:
         raise ScannerPositionError(
             f"the points do not show where they were scanned from (density spread "
             f"{spread:.2f}, position uncertainty {sigma:.2f} m)")
@@ -236,8 +254,13 @@ def _comb_peak(points: NDArray[np.float64], position: NDArray[np.float64], *,
     elevations' histogram (bins of ``bin_rad``, zero-padded ``pad`` times)."""
     from scipy.ndimage import gaussian_filter1d
 
+    if not (np.isfinite(bin_rad) and bin_rad > 0) or len(points) == 0:
+        return 0.0, float("nan")
     rel = points - position
     el = np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1]))
+    el = el[np.isfinite(el)]
+    if el.size == 0:
+        return 0.0, float("nan")
     idx = ((el - el.min()) / bin_rad).astype(np.int64)
     hist = np.bincount(idx).astype(np.float64)
     if high_pass:  # the spread of the elevations themselves is no comb
@@ -280,8 +303,12 @@ def _stages(pts: NDArray[np.float64], c: NDArray[np.float64], step: float,
         for axis in (2, 0, 1):
             offsets, found = _scan(pts, c, step, axis, span_z if axis == 2 else span_xy,
                                    inc, window, hist)
-            coh = np.array([v for v, _ in found])
+            # (an offset whose elevations span too little for any comb in the window
+            # has no step: it never wins, and with no step anywhere ``c`` stays)
+            coh = np.array([v if np.isfinite(st) else -1.0 for v, st in found])
             k = int(np.argmax(coh))
+            if coh[k] < 0:
+                continue
             c[axis] += offsets[k]
             best, step = found[k]
             near = offsets[coh >= coh[k] - 3.0 / np.sqrt(len(pts))]
@@ -310,7 +337,9 @@ def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /
         return None
     offsets, found = _scan(pts, c, step, 2, GRID_HEIGHT_SPAN_M, GRID_HEIGHT_INC_M,
                            GRID_START_WINDOW, GRID_COARSE)
-    coh = np.array([v for v, _ in found])
+    coh = np.array([v if np.isfinite(st) else -1.0 for v, st in found])
+    if coh.max() < 0:
+        return None
     picks: list[int] = []
     for k in np.argsort(-coh, kind="stable"):
         if len(picks) == GRID_CANDIDATES:
@@ -327,7 +356,7 @@ def refine_on_grid(points: NDArray[np.float64], position: NDArray[np.float64], /
     c, best, step, widths = _stages(pts, best_fit[0], best_fit[2], GRID_STAGES)
     best, step = _comb_peak(pts, c, fmin=0.998 / step, fmax=1.002 / step,
                             bin_rad=step / 50, pad=16)
-    if best < GRID_MIN_COHERENCE:
+    if best < GRID_MIN_COHERENCE or not np.isfinite(step):
         return None
     return GridFit(position=c, step_deg=float(np.degrees(step)), coherence=best,
                    sigma_m=float(np.sqrt(np.sum(widths ** 2))))
@@ -387,7 +416,7 @@ def reference_for(points: NDArray[np.float64], /, *, given: NDArray[np.float64] 
             f"the estimated position is uncertain ({est.sigma_m:.2f} m; "
             f"at most {AUTO_MAX_SIGMA_M} m is used)"))
     pts = as_points(points)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    pts = _finite_rows(pts)
     if not plausible_height(pts, est.position):
         return Reference(None, {"source": "none"}, why_none=(
             "the estimated position is not at a scanner's height above the ground "
@@ -412,7 +441,7 @@ def hidden_share(points: NDArray[np.floating], position: NDArray[np.floating], /
     """The share of the points that lie behind others as seen from ``position`` (see
     ``MAX_HIDDEN``), over a random sample of at most ``HIDDEN_SAMPLE`` points."""
     pts = as_points(points)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    pts = _finite_rows(pts)
     if len(pts) > HIDDEN_SAMPLE:
         pts = pts[np.random.default_rng(seed).choice(len(pts), HIDDEN_SAMPLE, replace=False)]
     rel = pts - np.asarray(position, dtype=np.float64)

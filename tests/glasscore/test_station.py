@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -113,3 +114,35 @@ def test_points_on_no_surface_are_a_clear_error_not_a_solver_crash():
         estimate_station(pts)
     ref = reference_for(pts, given=None, source="none")
     assert ref.position is None and "surfaces" in ref.why_none
+
+
+def _thinned_facade(seed: int = 0) -> np.ndarray:
+    """The shape of a street facade exported without its scanner: one wall 20 x 12 m
+    resampled to an even 5 cm spacing (no density law left), recessed windows 0.15 m
+    behind it, a band cut out where a sign was, no ground, at national-grid coordinates."""
+    rng = np.random.default_rng(seed)
+    x, z = np.meshgrid(np.arange(0, 20, 0.05), np.arange(0, 12, 0.05))
+    x, z = x.ravel(), z.ravel()
+    y = np.where(((x % 4) > 1) & ((x % 4) < 3) & ((z % 4) > 1) & ((z % 4) < 3), 0.15, 0.0)
+    keep = ~((z > 3.6) & (z < 4.4))
+    pts = np.column_stack([x, y, z])[keep]
+    return pts + rng.normal(0, 0.003, pts.shape) + np.array([85000.0, 445000.0, 10.0])
+
+
+@pytest.mark.parametrize("distance_m", [5.0, 500.0, 3000.0])
+def test_the_grid_refinement_of_a_thinned_facade_finds_no_grid_and_does_not_crash(distance_m):
+    """Seen from far off, a facade's elevations span too little for the comb's frequency
+    window to hold a single FFT bin: that gave a step of NaN, and the next histogram
+    ``np.bincount`` of negative indices (a real facade crashed the command line so)."""
+    pts = _thinned_facade()
+    centre = pts.mean(axis=0) - np.array([0.0, distance_m, 0.0])
+    assert refine_on_grid(pts, centre) is None
+
+
+def test_a_thinned_facade_has_no_position_and_says_so_without_a_meaningless_figure():
+    from glasscore.station import reference_for
+
+    ref = reference_for(_thinned_facade(), given=None, source="none")
+    assert ref.position is None and ref.info["source"] == "none"
+    assert "do not show where they were scanned from" in ref.why_none
+    assert not re.search(r"\d{4,}\.\d+ m", ref.why_none)  # no "171803901.42 m"
