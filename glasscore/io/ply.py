@@ -125,6 +125,10 @@ def read_ply_properties(path: str | os.PathLike[str], /) -> dict[str, NDArray[An
         return {n: np.array(arr[n]) for n, _ in props}
 
 
+#: Vertices per chunk when writing a PLY (:func:`write_ply`): bounds the record memory.
+PLY_CHUNK = 2_000_000
+
+
 def write_ply(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /, *,
               scalars: Mapping[str, NDArray[Any]] | None = None, binary: bool = True) -> None:
     """Write vertices with ``scalar_<name>`` properties, which CloudCompare loads as
@@ -154,16 +158,22 @@ def write_ply(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
               "comment written by glasscore", f"element vertex {n}"]
     header += [f"property {_NP_TO_PLY[dt.str.lstrip('<|')]} {name}" for name, dt in fields]
     header.append("end_header")
-    arr = np.empty(n, dtype=np.dtype(fields))
-    for (name, _), col in zip(fields, cols, strict=True):
-        arr[name] = col
+    # The vertices go out in chunks through one reused buffer: a whole-cloud record
+    # array (36 bytes a point with the three glass_* labels) and its bytes would be
+    # held at once beside the points.
+    buf = np.empty(min(PLY_CHUNK, n), dtype=np.dtype(fields))
+    fmts = ["%.6f" if dt.kind == "f" else "%d" for _, dt in fields]
     with atomic_path(Path(path)) as tmp, open(tmp, "wb") as fh:
         fh.write(("\n".join(header) + "\n").encode("ascii"))
-        if binary:
-            fh.write(arr.tobytes())
-        else:
-            fmts = ["%.6f" if dt.kind == "f" else "%d" for _, dt in fields]
-            np.savetxt(fh, arr, fmt=fmts)
+        for start in range(0, n, PLY_CHUNK):
+            stop = min(start + PLY_CHUNK, n)
+            arr = buf[:stop - start]
+            for (name, _), col in zip(fields, cols, strict=True):
+                arr[name] = col[start:stop]
+            if binary:
+                fh.write(arr.data.cast("B"))
+            else:
+                np.savetxt(fh, arr, fmt=fmts)
 
 
 def _part_fields(scalars: Mapping[str, np.dtype[Any]]) -> list[tuple[str, np.dtype[Any]]]:
