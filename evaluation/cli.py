@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from glasscore.errors import GlassError, describe_os_error
+from glasscore.errors import BUG_STATUS, GlassError, describe_os_error, report_bug
 from glasscore.params import DEFAULT_PRESET
 
 __all__ = ["main"]
@@ -240,7 +240,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``glasscore-eval``; returns the exit status (0 ok, 2 bad input)."""
+    """Run ``glasscore-eval``; returns the exit status (0 ok, 2 bad input, 70 a bug:
+    :data:`glasscore.errors.BUG_STATUS`)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
@@ -261,6 +262,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print("error: out of memory", file=sys.stderr)
+        return 2
+    except Exception as exc:  # not the input's fault: a bug, said so, with its traceback
+        print(report_bug(exc, program="glasscore-eval",
+                         argv=list(argv) if argv is not None else sys.argv[1:]),
+              file=sys.stderr)
+        return BUG_STATUS
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,7 +19,8 @@ Errors (all derive from GlassError; the command line turns each into one line)
     GlassError, InputFileError (unreadable or corrupt file), EmptyCloudError (no usable
     points), ScannerPositionError (no or implausible position), ParameterError (bad
     setting), OutputError (output folder), Cancelled (a progress callback stopped the
-    run). They are documented in :mod:`glasscore.errors`.
+    run). InternalError, outside that tree, is a bug in glasscore found on a Dask
+    worker. They are documented in :mod:`glasscore.errors`.
 
 Examples
 --------
@@ -38,6 +39,7 @@ from glasscore.errors import Cancelled as Cancelled
 from glasscore.errors import EmptyCloudError as EmptyCloudError
 from glasscore.errors import GlassError as GlassError
 from glasscore.errors import InputFileError as InputFileError
+from glasscore.errors import InternalError as InternalError
 from glasscore.errors import OutputError as OutputError
 from glasscore.errors import ParameterError as ParameterError
 from glasscore.errors import ScannerPositionError as ScannerPositionError

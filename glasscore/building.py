@@ -41,7 +41,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from glasscore.checks import finite_bounds
-from glasscore.errors import GlassError, InputFileError, OutputError, ScannerPositionError
+from glasscore.errors import (
+    GlassError,
+    InputFileError,
+    InternalError,
+    OutputError,
+    ScannerPositionError,
+)
 from glasscore.fusion import FusedWindow, drop_transient, fuse_windows
 from glasscore.geometry import Rectangle, in_rectangle_slab
 from glasscore.io import (
@@ -115,6 +121,8 @@ class Failure:
 
     job: ScanJob
     message: str
+    #: The traceback, where the failure is a bug in glasscore (not the scan's fault).
+    bug: str | None = None
 
 
 def file_digest(path: Path, /) -> str:
@@ -344,10 +352,10 @@ def detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> di
     """
     try:
         return _detect_scan(job, params, preset, cache_dir)
-    except (GlassError, ValueError, OSError, MemoryError) as exc:
+    except (GlassError, OSError, MemoryError) as exc:
         return {"error": first_line(exc)}
     except Exception as exc:  # a bug: name it, keep the other scans going
-        return {"error": f"internal error {type(exc).__name__}: {first_line(exc)}"}
+        return _bug(exc)
 
 
 def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> dict[str, Any]:
@@ -355,18 +363,22 @@ def _detect_scan(job: ScanJob, params: Params, preset: str, cache_dir: str) -> d
     cache = Path(cache_dir)
     scan = load_job_scan(job, cache)
     t_read = time.perf_counter() - t0
+    before = {"load": t_read}
     if job.scanner is not None:
         scanner = np.asarray(job.scanner, dtype=np.float64)
         info: dict[str, Any] = {"source": "e57_pose" if job.kind == "e57" else "stations_file"}
     else:
         from glasscore.station import estimate_station
 
+        t1 = time.perf_counter()
         est = estimate_station(scan.points)
+        before["position_estimate"] = time.perf_counter() - t1
         scanner = est.position
         info = est.info()
     result = detect(scan.points, scanner=scanner, params=params,
                     intensity=scan.intensity, return_number=scan.return_number)
     doc = result.to_json(source=str(job.source), preset=preset, params=to_dict(params))
+    doc["timings_s"] = {**{k: round(v, 4) for k, v in before.items()}, **doc["timings_s"]}
     bounds = finite_bounds(scan.points)
     lo, hi = bounds if bounds is not None else (np.zeros(3), np.zeros(3))
     folder = cache / job.key
@@ -477,7 +489,7 @@ def run_scans(jobs: Sequence[ScanJob], /, *, params: Params, preset: str, cache_
                for job in todo}
     for job, doc, error in _completed(futures):
         if error is not None:
-            failures.append(Failure(job, error))
+            failures.append(Failure(job, error, bug=doc.get("bug")))
             log.info("scan %d (%s) failed: %s", job.index, job.name, error)
         else:
             results[job.index] = doc
@@ -499,10 +511,18 @@ def _completed(futures: dict[Any, ScanJob]) -> Iterator[tuple[ScanJob, dict[str,
             continue
         exc = fut.exception()
         text = first_line(exc) if exc is not None else "cancelled"
+        doc = {}
         if type(exc).__name__ == "KilledWorker":
             text = ("its worker died (out of memory? raise --worker-memory or use "
                     "fewer --workers)")
-        yield job, {}, text
+        elif exc is not None and not isinstance(exc, (OSError, MemoryError)):
+            # the task catches every error of its own: what escapes it (a result that
+            # cannot be sent back, say) is a bug too
+            import traceback
+
+            text = f"internal error {type(exc).__name__}: {text}"
+            doc = {"bug": "".join(traceback.format_exception(exc))}
+        yield job, doc, text
 
 
 def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], out: Path,
@@ -521,11 +541,13 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
     """
     all_jobs = list(jobs)
     jobs = [j for j in jobs if j.index in results]
+    t0 = time.perf_counter()
     per = [(j.index, [Window.from_json(w) for w in results[j.index]["windows"]]) for j in jobs]
     fused = fuse_windows(per)
     if by == "trajectory":  # many slices of one run: drop what few of them saw
         fused = drop_transient(fused, {j.index: np.asarray(results[j.index]["scan"]["scanner"])
                                        for j in jobs})
+    t_fusion = time.perf_counter() - t0
     # Each scan's window ids -> the project's; its candidate ids -> unique ones.
     wid_lut: dict[int, NDArray[np.int32]] = {}
     for j in jobs:
@@ -552,10 +574,13 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         doc_w["seen_from"] = list(fw.seen_from)
         windows.append(doc_w)
     first = results[jobs[0].index]
+    # Each scan's stages, summed over the scans (they ran on the workers, side by side),
+    # then the project's own: the fusion and the writing of each output.
     timings: dict[str, float] = {}
     for j in jobs:
         for k, v in results[j.index]["timings_s"].items():
             timings[k] = round(timings.get(k, 0.0) + float(v), 4)
+    timings["fusion"] = round(t_fusion, 4)
     doc: dict[str, Any] = {
         "format": first["format"], "source": display_source, "scanner": first["scanner"],
         "preset": preset, "params": to_dict(params), "timings_s": timings,
@@ -591,7 +616,7 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
                               f"finds; preset {preset!r} does not")
         names["clean"] = f"{stem}_clean.las"
     with staging(out) as stage:
-        (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        t0 = time.perf_counter()
         fused_windows = [fw.window for fw in fused]
         (stage / names["obj"]).write_text(windows_obj(fused_windows), encoding="utf-8")
         img = stage / "images"
@@ -601,6 +626,8 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         if len(jobs) > 1:
             for j in jobs:
                 shutil.copytree(cache_dir / j.key / "images", img / f"scan_{j.index}")
+        timings["write_obj_images"] = round(time.perf_counter() - t0, 4)
+        t0 = time.perf_counter()
         # Each scan's labelled part is made on a worker (read, label, encode) and written
         # in place into files whose headers are written here: nothing is copied twice.
         parts_dir = stage / ".parts"
@@ -637,20 +664,28 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
                                  spec, key=f"glasscore-part-{j.key}", pure=False): j
                    for k, j in enumerate(jobs)}
         done = 0
-        for job, _part, error in _completed(futures):
+        for job, part, error in _completed(futures):
+            if error is not None and part.get("bug"):
+                raise InternalError(f"writing the labels of {job.name} of {source.name!r} "
+                                    f"failed: {error}", details=str(part["bug"]))
             if error is not None:
                 raise OutputError(f"cannot write the labels of {job.name} of "
                                   f"{source.name!r}: {error}")
             done += 1
             if progress is not None:
                 progress(f"write {done}/{len(jobs)}", done / len(jobs))
+        timings["write_parts"] = round(time.perf_counter() - t0, 4)
         if stations is not None:
+            t0 = time.perf_counter()
             _write_las_stations(stage, source, all_jobs, stations, cache_dir, parts_dir,
                                 done={j.index for j in jobs}, stem=stem,
                                 per_scan=per_scan, clean=clean)
+            timings["write_las_copies"] = round(time.perf_counter() - t0, 4)
         if per_scan:
             os.replace(parts_dir / "scans", stage / "scans")
         shutil.rmtree(parts_dir)
+        # (last, so that it holds the other outputs' times)
+        (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         move_into(stage, out, names.values())
         for stale in (f"{stem}_clean.las",) if not clean else ():
             if (out / stale).is_file():
@@ -816,10 +851,19 @@ def write_scan_part(job: ScanJob, cache_dir: str, parts_dir: str, labels: ScanLa
     ``{"error": message}``."""
     try:
         return _write_scan_part(job, Path(cache_dir), Path(parts_dir), labels, spec)
-    except (GlassError, ValueError, OSError, MemoryError) as exc:
+    except (GlassError, OSError, MemoryError) as exc:
         return {"error": first_line(exc)}
     except Exception as exc:  # a bug: name it
-        return {"error": f"internal error {type(exc).__name__}: {first_line(exc)}"}
+        return _bug(exc)
+
+
+def _bug(exc: Exception, /) -> dict[str, Any]:
+    """A task's result for a bug in glasscore's code: its one line and its traceback
+    (``"bug"``), which the client writes to the bug report."""
+    import traceback
+
+    return {"error": f"internal error {type(exc).__name__}: {first_line(exc)}",
+            "bug": "".join(traceback.format_exception(exc))}
 
 
 def _write_scan_part(job: ScanJob, cache: Path, parts: Path, labels: ScanLabels,

@@ -23,10 +23,13 @@ from typing import Any, NoReturn, TextIO
 
 from glasscore.building import count_scans
 from glasscore.errors import (
+    BUG_STATUS,
     GlassError,
+    InternalError,
     ParameterError,
     ScannerPositionError,
     describe_os_error,
+    report_bug,
 )
 from glasscore.io import Scan, read_scan, read_sidecar_scanner
 from glasscore.outputs import check_out_dir, resolve_scanner, write_outputs
@@ -118,7 +121,8 @@ outputs in --out:
 
 exit status:
   0 done; 2 bad input, settings or output folder (one 'error:' line on stderr);
-  130 interrupted (Ctrl-C), nothing written.
+  {BUG_STATUS} a bug in glasscore, not a fault of the input (one 'internal error:' line
+  naming the file that holds the traceback); 130 interrupted (Ctrl-C), nothing written.
 """
 
 
@@ -253,7 +257,13 @@ def _run_detect(args: argparse.Namespace) -> int:
         log.warning("%s holds %d stations (told apart by %s), but one position is given: "
                     "running it as one scan; give --stations FILE to run each station "
                     "from its own position", args.scan.name, n, scan.stations.by)
+    t0 = time.perf_counter()
     ref = _reference(scan, args, params, chosen=chosen, bar=bar)
+    before = {"load": t_load}
+    if params.pipeline.method is not Method.FACADE:
+        step = ("position_estimate" if ref.info.get("source") in ("estimated", "none")
+                else "position_check")
+        before[step] = time.perf_counter() - t0
     hidden = ref.info.get("hidden_share")
     advice = (f"give --scanner X Y Z or {scan.source.stem}.scanner.txt to run "
               f"{args.preset}")
@@ -288,14 +298,15 @@ def _run_detect(args: argparse.Namespace) -> int:
                         intensity=scan.intensity, return_number=scan.return_number,
                         progress=bar)
         bar("write", 0.0)
-        t0 = time.perf_counter()
+        written_times = dict(before)
         written = write_outputs(result, scan, args.out, preset=args.preset, params=params,
                                 overwrite=True, clean=args.clean,
-                                extra_json={"scanner_info": ref.info})
-        t_write = time.perf_counter() - t0
+                                extra_json={"scanner_info": ref.info},
+                                timings=written_times)
     finally:
         bar.close()
-    timings = {"load": t_load, **result.timings_s, "write": t_write}
+    timings = {**before, **result.timings_s,
+               **{k: v for k, v in written_times.items() if k not in before}}
     _summary(sys.stdout, scan_name=str(args.scan), n_points=result.n_points, result=result,
              timings=timings, out=written["json"].parent, total=time.perf_counter() - t_all,
              preset=args.preset)
@@ -369,6 +380,17 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
             results, failures = building.run_scans(
                 plan.jobs, params=params, preset=args.preset, cache_dir=cache,
                 client=client, resume=args.resume, progress=bar)
+            bugs = [f for f in failures if f.bug]
+            if bugs and (not args.skip_failed or not results):
+                f = bugs[0]
+                raise InternalError(
+                    f"scan {f.job.index} ({f.job.name!r}) failed: {f.message}"
+                    + (f"; the results of the other {len(results)} scans are kept in --out "
+                       "for --resume" if results else ""), details=str(f.bug))
+            for f in bugs:  # --skip-failed: the outputs without them, the bug reported
+                log.warning("scan %d (%s) hit a bug and is left out: %s", f.job.index,
+                            f.job.name, report_bug(InternalError(f.message, details=str(f.bug)),
+                                                   program="glasscore"))
             if failures and (not args.skip_failed or not results):
                 listed = "; ".join(f"scan {f.job.index} ({f.job.name!r}): {f.message}"
                                    for f in failures[:3])
@@ -424,7 +446,15 @@ def _project_summary(stream: TextIO, *, args: argparse.Namespace, doc: dict[str,
         seen = ",".join(str(i) for i in f.seen_from)
         lines.append(f"    #{w.id:<3} {w.kind}{sure}  {w.width_m:.2f} x {w.height_m:.2f} m  "
                      f"centre ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})  seen from {seen}")
-    lines.append(f"  seconds     write {t_write:.2f}; total {total:.2f}")
+    timings = dict(doc.get("timings_s", {}))
+    fusion = timings.pop("fusion", None)
+    own = {k: timings.pop(k) for k in list(timings) if k.startswith("write")}
+    lines.append("  seconds     scans (summed over them) " + _seconds(timings))
+    lines.append("              " + (f"fusion {fusion:.2f}, " if fusion is not None else "")
+                 + f"write {t_write:.2f}"
+                 + (" (" + ", ".join(f"{k.removeprefix('write_').replace('_', ' ')} {v:.2f}"
+                                     for k, v in own.items()) + ")" if own else "")
+                 + f"; total {total:.2f}")
     lines.append(f"  written to  {out}")
     stream.write("\n".join(lines) + "\n")
 
@@ -454,8 +484,7 @@ def _summary(stream: TextIO, *, scan_name: str, n_points: int, result: Any,
         lines.append(f"    #{w.id:<3} {w.kind}{sure}  score {w.score:.3f}  "
                      f"{w.width_m:.2f} x {w.height_m:.2f} m  "
                      f"centre ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})  {w.n_points:,} points")
-    lines.append("  seconds     " + ", ".join(f"{k} {v:.2f}" for k, v in timings.items())
-                 + f"; total {total:.2f}")
+    lines.append("  seconds     " + _seconds(timings) + f"; total {total:.2f}")
     if result.ghost is not None:
         lines.append(f"  ghosts      {result.n_ghosts:,} points (mirror images behind "
                      "glass and mirrors)")
@@ -464,6 +493,17 @@ def _summary(stream: TextIO, *, scan_name: str, n_points: int, result: Any,
                      "rests on geometry alone")
     lines.append(f"  written to  {out}")
     stream.write("\n".join(lines) + "\n")
+
+
+def _seconds(timings: dict[str, float], /) -> str:
+    """The summary's seconds: each stage, the writes summed with their parts after."""
+    stages = [f"{k.replace('_', ' ')} {v:.2f}" for k, v in timings.items()
+              if not k.startswith("write")]
+    writes = {k.removeprefix("write_"): v for k, v in timings.items() if k.startswith("write")}
+    if writes:
+        parts = ", ".join(f"{k} {v:.2f}" for k, v in writes.items())
+        stages.append(f"write {sum(writes.values()):.2f} ({parts})")
+    return ", ".join(stages)
 
 
 def _run_presets(args: argparse.Namespace) -> int:
@@ -516,9 +556,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GlassError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2
-    except ValueError as exc:  # shape/type errors from the library's boundary checks
-        sys.stderr.write(f"error: {exc}\n")
-        return 2
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted; no outputs were written\n")
         return 130
@@ -533,6 +570,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         # foresee (the disk full, a folder removed meanwhile): one line, no traceback
         sys.stderr.write(f"error: {describe_os_error(exc)}\n")
         return 2
+    except MemoryError:
+        sys.stderr.write("error: out of memory; no outputs were written (free memory, or "
+                         "run fewer --workers)\n")
+        return 2
+    except Exception as exc:  # not the input's fault: a bug, said so, with its traceback
+        sys.stderr.write(report_bug(exc, program="glasscore",
+                                    argv=list(argv) if argv is not None else sys.argv[1:])
+                         + "\n")
+        return BUG_STATUS
     finally:
         logging.captureWarnings(False)
 

@@ -12,6 +12,7 @@ import logging
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -103,13 +104,20 @@ def windows_obj(windows: list[Window], /) -> str:
 def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLike[str], /, *,
                   preset: str, params: Params, overwrite: bool = False,
                   clean: bool = False,
-                  extra_json: dict[str, Any] | None = None) -> dict[str, Path]:
+                  extra_json: dict[str, Any] | None = None,
+                  timings: dict[str, float] | None = None) -> dict[str, Path]:
     """Write ``windows.json``, ``<stem>_glass.las``, ``<stem>_glass.ply``, ``windows.obj``
     and ``images/`` into ``out_dir``.
 
     With ``clean``, also ``<stem>_clean.las``: the labelled cloud without the points
     found to be ghosts (mirror images of the room behind glass or a mirror; thesis §6.3,
     §7.2). Needs a result of the ``physics`` preset.
+
+    ``timings`` (seconds by stage) are the stages before the detection (``load``, the
+    position's ``position_check`` or ``position_estimate``): ``windows.json``'s
+    ``timings_s`` lists them, the detection's stages, then the writing of each output
+    (``write_las``, ``write_ply``, ``write_obj``, ``write_clean``, ``write_images``),
+    which are also added to ``timings`` for the caller's summary.
 
     Returns
     -------
@@ -146,23 +154,44 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
         doc.update(extra_json)
     labels = {"glass_window_id": result.window_id, "glass_score": result.score,
               "glass_candidate_id": result.candidate_id}
+    before = dict(timings or {})
+    spent: dict[str, float] = {}
     with staging(out) as stage:
-        (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        write_labelled_las(stage / names["las"], scan, labels)
-        write_ply(stage / names["ply"], scan.points, scalars=labels)
-        (stage / names["obj"]).write_text(windows_obj(result.windows), encoding="utf-8")
+        with _timed(spent, "write_las"):
+            write_labelled_las(stage / names["las"], scan, labels)
+        with _timed(spent, "write_ply"):
+            write_ply(stage / names["ply"], scan.points, scalars=labels)
+        with _timed(spent, "write_obj"):
+            (stage / names["obj"]).write_text(windows_obj(result.windows), encoding="utf-8")
         if clean and result.ghost is not None:
-            write_labelled_las(stage / names["clean"], scan, labels, keep=~result.ghost)
+            with _timed(spent, "write_clean"):
+                write_labelled_las(stage / names["clean"], scan, labels, keep=~result.ghost)
         img_dir = stage / names["images"]
         img_dir.mkdir()
-        write_images(result, img_dir)
+        with _timed(spent, "write_images"):
+            write_images(result, img_dir)
+        # (last, so that it holds the other outputs' times)
+        doc["timings_s"] = {k: round(float(v), 4) for k, v in
+                            {**before, **result.timings_s, **spent}.items()}
+        (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         move_into(stage, out, names.values())
         stale = out / f"{stem}_clean.las"
         if not clean and stale.is_file():
             # An earlier --clean run's cloud no longer matches the new windows.json.
             log.info("removing %s of an earlier --clean run", stale.name)
             stale.unlink()
+    if timings is not None:
+        timings.update(spent)
     return {role: out / name for role, name in names.items()}
+
+
+@contextmanager
+def _timed(into: dict[str, float], name: str, /) -> Iterator[None]:
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        into[name] = into.get(name, 0.0) + time.perf_counter() - t0
 
 
 def move_into(stage: Path, out: Path, names: Iterable[str]) -> None:

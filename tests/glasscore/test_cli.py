@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ from glasscore.cli import main
 from glasscore.io import read_ply_properties, write_las
 
 SET = ["--preset", "thesis", "--set", "projection.deg_per_px=0.4"]
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "office" / "office.laz"
 
 
 def _run(args, capsys):
@@ -391,3 +393,52 @@ def test_ctrl_c_at_any_moment_is_one_line_exit_130_and_nothing_written(tmp_path,
     if proc.returncode == 130:
         assert stderr.strip().splitlines()[-1].startswith("error: interrupted")
     assert not out.exists()
+
+
+def test_a_bug_is_not_reported_as_bad_input(tmp_path: Path, capsys, monkeypatch):
+    """An exception that is no GlassError (here a ValueError deep in the detection, as
+    numpy raises them) is a bug: one 'internal error:' line that says so and names the
+    file holding the traceback, exit status 70, and no output folder."""
+    import glasscore.cli as cli
+
+    def broken(*args, **kwargs):
+        raise ValueError("'list' argument must have no negative elements")
+
+    monkeypatch.setattr(cli, "detect", broken)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)  # take TMPDIR again
+    out = tmp_path / "out"
+    code = cli.main(["detect", str(SAMPLE), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 70 and code != 2
+    assert len(err) == 1 and err[0].startswith("internal error: ValueError: ")
+    assert "a bug in glasscore, not a fault of the input" in err[0]
+    report = Path(re.search(r"the traceback is in (\S+);", err[0]).group(1))
+    assert report.parent == tmp_path
+    text = report.read_text()
+    assert "Traceback (most recent call last)" in text and "in broken" in text
+    assert not out.exists()
+
+
+def test_a_bug_in_a_scans_task_carries_its_traceback(monkeypatch, tmp_path: Path):
+    """On a Dask worker the task catches everything: a bug comes back as its one line and
+    its traceback (the client turns it into exit status 70), bad input as its line."""
+    from glasscore import building
+    from glasscore.errors import InputFileError
+
+    def bug(*args, **kwargs):
+        raise KeyError("oops")
+
+    def bad(*args, **kwargs):
+        raise InputFileError("truncated scan")
+
+    job = building.ScanJob(index=0, name="scan 0", source=SAMPLE, kind="e57",
+                           scanner=None, n_points=1, key="k")
+    monkeypatch.setattr(building, "_detect_scan", bug)
+    doc = building.detect_scan(job, None, "physics", str(tmp_path))
+    assert doc["error"].startswith("internal error KeyError") and "in bug" in doc["bug"]
+    monkeypatch.setattr(building, "_detect_scan", bad)
+    assert building.detect_scan(job, None, "physics", str(tmp_path)) == {
+        "error": "truncated scan"}
