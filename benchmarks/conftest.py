@@ -216,6 +216,13 @@ def results_table(results: dict[tuple[str, str], dict[str, Any]]) -> str:
                 f"| {_f(rss / 2**30 if rss else None, '{:.2f} GiB')} "
                 f"| {_f(rss / xyz if rss and xyz else None)} |")
     lines.append("")
+    for s in sizes:
+        cli, n = results.get((s, "cli"), {}), results.get((s, "physics"), {}).get("n_points")
+        if "peak_rss_bytes" in cli:
+            per = f" = {cli['peak_rss_bytes'] / (24 * n):.2f} x XYZ" if n else ""
+            lines.append(f"glasscore detect at {s} (physics, every output written): peak RSS "
+                         f"{cli['peak_rss_bytes'] / 1e6:.0f} MB{per}, "
+                         f"{cli.get('job_total', float('nan')):.2f} s.")
     for preset in PRESETS:
         j40, j200 = (results.get((s, preset), {}).get("job_total") for s in ("40m", "200m"))
         n40, n200 = (results.get((s, preset), {}).get("n_points") for s in ("40m", "200m"))

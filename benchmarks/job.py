@@ -4,8 +4,10 @@
 :func:`glasscore.io.read_scan`, runs :func:`glasscore.detect` and writes the labelled
 points with :func:`glasscore.io.write_labelled_las` (what ``glasscore detect`` does, less
 the PLY, OBJ, JSON and images); ``python -m benchmarks.job floor SCAN OUT.las`` runs the floor
-(:mod:`benchmarks.floor`). Either prints one JSON line: seconds per step, the peak
-resident set size (``VmHWM`` of ``/proc/self/status``, bytes) and result counts.
+(:mod:`benchmarks.floor`); ``python -m benchmarks.job cli SCAN OUTDIR --preset NAME`` runs
+``glasscore detect SCAN --out OUTDIR`` itself (every output written, the position check
+included). Each prints one JSON line: seconds per step, the peak resident set size
+(``VmHWM`` of ``/proc/self/status``, bytes) and result counts.
 """
 
 from __future__ import annotations
@@ -48,6 +50,25 @@ def run_detect(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
             "xyz_bytes": int(scan.points.nbytes)}
 
 
+def run_cli(scan_path: Path, out: Path, preset: str) -> dict[str, Any]:
+    import contextlib
+    import io
+
+    from glasscore.cli import main
+
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        status = main(["detect", str(scan_path), "--out", str(out), "--overwrite",
+                       "--no-progress", "--preset", preset])
+    t1 = time.perf_counter()
+    if status != 0:
+        raise SystemExit(f"glasscore detect ended with status {status}")
+    doc = json.loads((out / "windows.json").read_text(encoding="utf-8"))
+    n = int(doc["n_points"])
+    return {"total_s": t1 - t0, "stages_s": doc["timings_s"], "n_points": n,
+            "n_windows": len(doc["windows"]), "xyz_bytes": 24 * n}
+
+
 def run_floor(scan_path: Path, out: Path) -> dict[str, Any]:
     from benchmarks import floor
     from glasscore.io import read_sidecar_scanner
@@ -68,13 +89,15 @@ def run_floor(scan_path: Path, out: Path) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.job", description=__doc__)
-    ap.add_argument("mode", choices=["detect", "floor"])
+    ap.add_argument("mode", choices=["detect", "cli", "floor"])
     ap.add_argument("scan", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--preset", default="thesis")
     args = ap.parse_args(argv)
     if args.mode == "detect":
         info = run_detect(args.scan, args.out, args.preset)
+    elif args.mode == "cli":
+        info = run_cli(args.scan, args.out, args.preset)
     else:
         info = run_floor(args.scan, args.out)
     info["peak_rss_bytes"] = peak_rss_bytes()

@@ -22,7 +22,8 @@ log = logging.getLogger(__name__)
 
 #: Size name -> angular step (degrees) of the simulated office scan; about 1.35 M,
 #: 10.1 M, 41.6 M and 201 M points.
-SIZES: dict[str, float] = {"1m": 0.2, "10m": 0.073, "40m": 0.036, "200m": 0.0164}
+SIZES: dict[str, float] = {"1m": 0.2, "10m": 0.073, "13m": 0.0632, "40m": 0.036,
+                           "200m": 0.0164}
 LAYOUT = "office"
 SEED = 1
 

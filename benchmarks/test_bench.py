@@ -210,6 +210,31 @@ def test_job_peak_rss(state: SizeState, preset: str, tmp_path: Path,
     record(request.config, size, preset, "n_points", info["n_points"])
 
 
+#: Peak resident memory of a whole ``glasscore detect`` (every output written) may be at
+#: most this many times the XYZ array, plus :data:`CLI_RSS_BASE_BYTES` (the interpreter,
+#: numpy, OpenCV, SciPy, numba and laspy loaded: about 300 MB).
+CLI_RSS_PER_XYZ = 3.0
+CLI_RSS_BASE_BYTES = 300 * 10**6
+
+
+@pytest.mark.job
+def test_cli_peak_rss(state: SizeState, tmp_path: Path, request: pytest.FixtureRequest,
+                      size: str, benchmark: Any) -> None:
+    """``glasscore detect`` itself in a fresh process, default preset, all outputs (LAS,
+    PLY, OBJ, JSON, images): its peak resident memory within 3 x XYZ + 300 MB."""
+    out = tmp_path / "cli"
+    info = benchmark.pedantic(
+        lambda: _job(["cli", str(state.scan.path), str(out), "--preset", "physics"]),
+        rounds=1, iterations=1)
+    assert info["n_points"] == state.scan.n_points and info["n_windows"] >= 1
+    benchmark.extra_info.update(info)
+    record(request.config, size, "cli", "peak_rss_bytes", info["peak_rss_bytes"])
+    record(request.config, size, "cli", "job_total", info["total_s"])
+    limit = CLI_RSS_PER_XYZ * info["xyz_bytes"] + CLI_RSS_BASE_BYTES
+    assert info["peak_rss_bytes"] <= limit, (
+        f"peak {info['peak_rss_bytes'] / 1e6:.0f} MB > {limit / 1e6:.0f} MB")
+
+
 @pytest.mark.job
 def test_floor_job(state: SizeState, tmp_path: Path, request: pytest.FixtureRequest,
                    size: str, benchmark: Any) -> None:
