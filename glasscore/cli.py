@@ -32,7 +32,7 @@ from glasscore.errors import (
     report_bug,
 )
 from glasscore.io import Scan, read_scan, read_sidecar_scanner
-from glasscore.outputs import check_out_dir, resolve_scanner, write_outputs
+from glasscore.outputs import check_out_dir, file_position, resolve_scanner, write_outputs
 from glasscore.params import (
     DEFAULT_PRESET,
     Method,
@@ -101,8 +101,9 @@ preset:
 
 scanner position, looked up in this order:
   1. --scanner X Y Z
-  2. the scan's pose in an E57 file
-  3. <stem>.scanner.txt beside the scan ('x y z')
+  2. the scan's pose in an E57 file, or a PCD's VIEWPOINT (its sensor origin)
+  3. <stem>.scanner.txt beside the scan ('x y z'), then a PCD's identity VIEWPOINT
+     (0 0 0 1 0 0 0, which PCL writes into every file unasked)
   4. an estimate from the points, used when it is sure (sigma <= 5 cm, at a scanner's
      height above the ground)
   5. none: the 'facade' preset runs; a preset named with --preset stops instead.
@@ -268,7 +269,7 @@ def _run_detect(args: argparse.Namespace) -> int:
     advice = (f"give --scanner X Y Z or {scan.source.stem}.scanner.txt to run "
               f"{args.preset}")
     if hidden is not None and params.pipeline.method is not Method.FACADE:
-        named = {"flag": "--scanner", "e57_pose": "E57 pose",
+        named = {"flag": "--scanner", "e57_pose": "E57 pose", "viewpoint": "PCD VIEWPOINT",
                  "sidecar": f"{scan.source.stem}.scanner.txt"}.get(str(ref.info["source"]),
                                                                   "given")
         why = (f"{float(hidden):.0%} of its points lie behind others as seen from the "
@@ -326,10 +327,8 @@ def _reference(scan: Scan, args: argparse.Namespace, params: Params, *, chosen: 
     given, source = None, "none"
     if args.scanner is not None:
         given, source = resolve_scanner(scan, explicit=args.scanner), "flag"
-    elif scan.scanner is not None:
-        given, source = resolve_scanner(scan), "e57_pose"
-    elif read_sidecar_scanner(scan.source) is not None:
-        given, source = resolve_scanner(scan), "sidecar"
+    elif (found := file_position(scan)) is not None:
+        given, source = found
     if given is None:
         bar("estimate position", 0.0)
     ref = reference_for(scan.points, given=given, source=source)

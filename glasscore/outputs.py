@@ -31,21 +31,39 @@ from glasscore.result import DetectionResult, Window
 log = logging.getLogger(__name__)
 
 
+def file_position(scan: Scan, /) -> tuple[NDArray[np.float64], str] | None:
+    """The position the scan's files give, and where it comes from (the
+    ``scanner_info.source``): the E57 scan's pose or the PCD's own ``VIEWPOINT``, else
+    ``<stem>.scanner.txt`` (``"sidecar"``), else the identity ``VIEWPOINT`` that PCL
+    writes into every PCD unasked (a sidecar the user wrote beats that one), else None.
+    """
+    names = {"e57_pose": "E57 scan pose", "viewpoint": "PCD VIEWPOINT"}
+    own = None
+    if scan.scanner is not None:
+        own = (as_position(scan.scanner, name=names.get(scan.scanner_source, "scan pose")),
+               scan.scanner_source)
+        if not scan.scanner_is_default:
+            return own
+    side = read_sidecar_scanner(scan.source)
+    if side is not None:
+        return side, "sidecar"
+    return own
+
+
 def resolve_scanner(scan: Scan, /, *, explicit: Any = None) -> NDArray[np.float64]:
-    """The reference position: ``explicit`` > E57 pose > ``<stem>.scanner.txt`` > error.
+    """The reference position: ``explicit`` > E57 pose or PCD ``VIEWPOINT`` >
+    ``<stem>.scanner.txt`` > PCL's default ``VIEWPOINT`` > error (:func:`file_position`).
 
     Raises
     ------
     ScannerPositionError
-        If none of the three gives a position.
+        If none of them gives a position.
     """
     if explicit is not None:
         return as_position(explicit, name="--scanner")
-    if scan.scanner is not None:
-        return as_position(scan.scanner, name="E57 scan pose")
-    side = read_sidecar_scanner(scan.source)
-    if side is not None:
-        return side
+    found = file_position(scan)
+    if found is not None:
+        return found[0]
     raise ScannerPositionError(
         f"no scanner position for {scan.source.name!r}: give one with --scanner X Y Z, or "
         f"write 'x y z' into {scan.source.stem}.scanner.txt beside the scan"

@@ -4,8 +4,9 @@
 Gives ``points`` of shape (N, 3), float64, from the ``x y z`` fields (F, I or U of any
 size; a field with COUNT > 1 contributes its first value), and ``intensity`` of shape
 (N,), float32 in 0..1 (:func:`~glasscore.io.scan.unit_intensity`), or None. The header's
-VIEWPOINT is logged, not used. ``COUNT`` may be missing (1 each); keys and the DATA mode
-may be in any case.
+VIEWPOINT translation is the scan's ``scanner`` (``scanner_source`` "viewpoint"; the
+identity that PCL writes unasked is marked ``scanner_is_default``). ``COUNT`` may be
+missing (1 each); keys and the DATA mode may be in any case.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import struct
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from glasscore.errors import InputFileError
 from glasscore.io.scan import Scan, unit_intensity
@@ -88,13 +90,28 @@ def read_pcd(p: Path) -> Scan:
     if "intensity" in cols:
         with np.errstate(invalid="ignore"):
             intensity = unit_intensity(np.asarray(cols["intensity"], dtype=np.float64))
-    scanner = None
-    vp = meta.get("VIEWPOINT")
-    if vp and len(vp) >= 3:
-        # The PCD viewpoint is the acquisition origin; we report it only through the
-        # sidecar/explicit rules, so it is logged, not used silently.
-        log.debug("PCD viewpoint of %s: %s", p.name, vp[:3])
-    return Scan(points=pts, intensity=intensity, scanner=scanner, source=p)
+    scanner, default = _viewpoint(meta.get("VIEWPOINT"), p)
+    return Scan(points=pts, intensity=intensity, scanner=scanner, source=p,
+                scanner_source="viewpoint", scanner_is_default=default)
+
+
+def _viewpoint(words: list[str] | None, p: Path, /) -> tuple[NDArray[np.float64] | None, bool]:
+    """The sensor's position from the header's ``VIEWPOINT tx ty tz qw qx qy qz`` (PCL:
+    the acquisition viewpoint of the points, in their own coordinates), and whether it
+    is the identity that PCL writes into every file unasked. None without a usable one.
+    """
+    if not words:
+        return None, False
+    try:
+        values = [float(w) for w in words]
+    except ValueError:
+        values = []
+    if len(values) < 3 or not all(np.isfinite(values[:3])):
+        # (the points are still good: the position is looked up elsewhere)
+        log.warning("%s: PCD VIEWPOINT %r is no position (tx ty tz qw qx qy qz); ignored",
+                    p.name, " ".join(words))
+        return None, False
+    return np.asarray(values[:3], dtype=np.float64), values == [0, 0, 0, 1, 0, 0, 0]
 
 
 def lzf_decompress(data: bytes, out_size: int, /) -> bytes:

@@ -30,7 +30,14 @@ class Scan:
     points : ndarray of shape (N, 3), float64, metres, in the file's coordinates
     intensity : ndarray of shape (N,), float32, or None
     scanner : ndarray of shape (3,) or None
-        The scanner position the file itself records (E57 pose); None otherwise.
+        The scanner position the file itself records (an E57 scan's pose, a PCD's
+        ``VIEWPOINT``); None otherwise.
+    scanner_source : str
+        Where ``scanner`` comes from: ``"e57_pose"`` or ``"viewpoint"`` (the
+        ``scanner_info.source`` of ``windows.json``).
+    scanner_is_default : bool
+        ``scanner`` is the value a writer puts there unasked (PCL writes the identity
+        ``VIEWPOINT 0 0 0 1 0 0 0`` into every PCD): a sidecar beside the file wins.
     source : Path
     scan_count : int
         Number of scans in the file (E57 may hold several; other formats 1).
@@ -52,6 +59,8 @@ class Scan:
     return_number: NDArray[np.uint8] | None = None
     #: The stations of a registered LAS/LAZ of several (None: one station).
     stations: LasStations | None = None
+    scanner_source: str = "e57_pose"
+    scanner_is_default: bool = False
 
 
 @dataclass(frozen=True)

@@ -202,6 +202,38 @@ def test_pcd_modes(tmp_path, mode):
     assert np.allclose(back.intensity, inten, atol=1e-5)
 
 
+def _ascii_pcd(path: Path, pts: np.ndarray, viewpoint: str) -> None:
+    body = "\n".join(f"{x} {y} {z}" for x, y, z in pts)
+    path.write_text(f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                    f"COUNT 1 1 1\nWIDTH {len(pts)}\nHEIGHT 1\nVIEWPOINT {viewpoint}\n"
+                    f"POINTS {len(pts)}\nDATA ascii\n{body}\n")
+
+
+def test_pcd_viewpoint_is_the_scanner_and_pcls_default_gives_way_to_a_sidecar(tmp_path):
+    """The VIEWPOINT is the format's own sensor origin (a ring lidar's frame carries it):
+    it ranks with the E57 pose. PCL writes the identity into every file unasked, so a
+    sidecar the user wrote beats that one; with no sidecar it is used."""
+    from glasscore.outputs import file_position, resolve_scanner
+
+    pts = np.random.default_rng(3).uniform(-5, 5, size=(20, 3))
+    own = tmp_path / "frame.pcd"
+    _ascii_pcd(own, pts, "0.5 -1 0.038 1 0 0 0")
+    scan = read_scan(own)
+    assert scan.scanner.tolist() == [0.5, -1.0, 0.038] and not scan.scanner_is_default
+    (tmp_path / "frame.scanner.txt").write_text("9 9 9\n")
+    assert file_position(scan)[1] == "viewpoint"  # the file's own origin beats the sidecar
+    default = tmp_path / "map.pcd"
+    _ascii_pcd(default, pts, "0 0 0 1 0 0 0")
+    scan = read_scan(default)
+    assert scan.scanner_is_default and file_position(scan)[1] == "viewpoint"
+    (tmp_path / "map.scanner.txt").write_text("1 2 3\n")
+    assert file_position(scan)[1] == "sidecar"
+    assert resolve_scanner(scan).tolist() == [1.0, 2.0, 3.0]
+    broken = tmp_path / "broken.pcd"
+    _ascii_pcd(broken, pts, "a b c")  # not a position: the points still load
+    assert read_scan(broken).scanner is None
+
+
 def test_lzf_back_reference():
     # literal "abc" then a back reference of length 6 at distance 3: "abcabcabc"
     data = bytes([2]) + b"abc" + bytes([(4 << 5) | 0, 2])
