@@ -424,34 +424,63 @@ def reference_for(points: NDArray[np.float64], /, *, given: NDArray[np.float64] 
     return Reference(est.position, est.info())
 
 
-#: From the one position that scanned a cloud nothing lies behind anything else, but
-#: what was seen through glass: a point is *hidden* when, in its direction (bins of
-#: ``HIDDEN_STEP_DEG``), another point is nearer by more than 0.3 m plus 5 % of the
-#: range. Measured on the 36 simulated one-station scans of the suites and the samples,
-#: 0.4-3.2 % of the points are hidden (the real PCD rooms 0 %); a street merged from
-#: three stations, seen from one of them, 8-18 %. Above ``MAX_HIDDEN`` one position does
+#: From the one position that scanned a cloud nothing lies behind anything else on its
+#: own line of sight, but what was seen through glass or foliage or around an edge the
+#: beam straddled: a point is *hidden* when a point nearer by more than 0.3 m plus 5 % of
+#: the range lies within half the scan's own ray spacing of its direction (the median
+#: angle to the nearest other direction, measured on the cloud), and not on the same ray
+#: (within ``SAME_RAY`` of the spacing: a later echo of the same pulse, which a dual-
+#: return ring lidar records through glass and leaves, is no sign of another station).
+#: The neighbourhood follows the scan's sampling, so a grazing floor or a depth edge
+#: inside a coarse bin is not taken for hiding. Measured: the real ring-lidar frames of
+#: seven sensor models from their own origins 0.0-4.9 % (the dual-return Hesai rooms the
+#: most; with fixed 0.5 degree bins it was 2-18 %), the real PCD rooms 0 %, the simulated
+#: one-station scans of the suites and samples and a street merged from three stations
+#: seen from one of them: see docs/results.md. Above ``MAX_HIDDEN`` one position does
 #: not explain the cloud.
-HIDDEN_STEP_DEG = 0.5
 MAX_HIDDEN = 0.05
-HIDDEN_SAMPLE = 2_000_000
+#: Directions the neighbourhoods are taken among, and points tested, at most.
+HIDDEN_TREE = 2_000_000
+HIDDEN_SAMPLE = 200_000
+#: A neighbour this close (a share of the ray spacing) is the same ray.
+SAME_RAY = 0.1
+HIDDEN_NEIGHBOURS = 8
 
 
 def hidden_share(points: NDArray[np.floating], position: NDArray[np.floating], /, *,
                  seed: int = 0) -> float:
     """The share of the points that lie behind others as seen from ``position`` (see
-    ``MAX_HIDDEN``), over a random sample of at most ``HIDDEN_SAMPLE`` points."""
+    ``MAX_HIDDEN``): of a random sample of at most ``HIDDEN_SAMPLE`` points, among at
+    most ``HIDDEN_TREE``."""
+    from scipy.spatial import cKDTree
+
     pts = as_points(points)
     pts = _finite_rows(pts)
-    if len(pts) > HIDDEN_SAMPLE:
-        pts = pts[np.random.default_rng(seed).choice(len(pts), HIDDEN_SAMPLE, replace=False)]
+    rng = np.random.default_rng(seed)
+    if len(pts) > HIDDEN_TREE:
+        pts = pts[rng.choice(len(pts), HIDDEN_TREE, replace=False)]
     rel = pts - np.asarray(position, dtype=np.float64)
     r = np.linalg.norm(rel, axis=1)
-    az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(rel[:, 2] / np.maximum(r, 1e-9), -1.0, 1.0)))
-    n_el = int(np.ceil(180.0 / HIDDEN_STEP_DEG)) + 1
-    key = (np.floor((az + 180.0) / HIDDEN_STEP_DEG).astype(np.int64) * n_el
-           + np.floor((el + 90.0) / HIDDEN_STEP_DEG).astype(np.int64))
-    _, inv = np.unique(key, return_inverse=True)
-    nearest = np.full(int(inv.max()) + 1, np.inf)
-    np.minimum.at(nearest, inv, r)
-    return float(np.mean(r > nearest[inv] + 0.3 + 0.05 * r))
+    keep = r > 1e-9
+    rel, r = rel[keep], r[keep]
+    if len(r) < 2:
+        return 0.0
+    u = rel / r[:, None]
+    tree = cKDTree(u)
+    q = (np.arange(len(u)) if len(u) <= HIDDEN_SAMPLE
+         else rng.choice(len(u), HIDDEN_SAMPLE, replace=False))
+    # the ray spacing: the nearest other direction (exact duplicates, which some
+    # exports hold for half their points, left out)
+    d, _ = tree.query(u[q], k=min(4, len(u)))
+    d = np.where(d > 1e-12, d, np.inf).min(axis=1)
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return 0.0
+    spacing = float(np.median(d))
+    d, j = tree.query(u[q], k=min(HIDDEN_NEIGHBOURS, len(u)),
+                      distance_upper_bound=0.5 * spacing)
+    d, j = d.reshape(len(q), -1), j.reshape(len(q), -1)
+    other = np.isfinite(d) & (d > SAME_RAY * spacing)
+    nearer = np.where(other, r[np.minimum(j, len(r) - 1)], np.inf).min(axis=1)
+    rq = r[q]
+    return float(np.mean(rq > nearer + 0.3 + 0.05 * rq))
