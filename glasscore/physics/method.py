@@ -51,6 +51,22 @@ from glasscore.result import Candidate
 log = logging.getLogger(__name__)
 
 
+def return_solid_angle(proj: Projection, flat_pixels: NDArray[np.integer], /
+                       ) -> NDArray[np.float64]:
+    """The solid angle (sr) each return at ``flat_pixels`` stands for, measured on the
+    scan itself: its bin's solid angle (azimuth step x elevation step x cos elevation)
+    shared among the returns the bin holds. So a return's footprint ``r^2 x that``
+    follows the scan's own sampling: four rays per bin of a terrestrial scan, one ray
+    per bin row of a ring lidar (whose rows span the gap between its rings), or the few
+    points a thinned cloud keeps, without assuming any of them."""
+    pix = np.asarray(flat_pixels, dtype=np.int64)
+    row = pix // proj.width
+    el = np.radians(proj.row_elevations_deg()[row])
+    omega = (np.radians(proj.deg_per_px) * np.radians(proj.deg_per_row)
+             * np.maximum(np.cos(el), 1e-3))
+    return np.asarray(omega / np.maximum(proj.count.ravel()[pix], 1), dtype=np.float64)
+
+
 def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
                     proj: Projection, /, *, params: OpeningsParams,
                     intensity: NDArray[np.floating] | None = None,
@@ -70,8 +86,6 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     released once used (:meth:`Projection.release_statistics`; its counts and bins stay),
     so they do not add to the memory peak of the reflection tests.
     """
-    # The ray step: about four rays per bin (auto_points_per_px), two along each side.
-    step = float(np.sqrt(proj.deg_per_px * proj.deg_per_row)) / 2.0
     rng = np.random.default_rng(params.seed)
     n = len(points)
     rows = (np.sort(rng.choice(n, size=params.sample_points, replace=False))
@@ -79,7 +93,8 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     rows = rows[proj.pixel[rows] >= 0]
     walls = find_walls(points[rows] - scanner,
                        sample_normals(points, scanner, proj, proj.pixel[rows]), params=params,
-                       step_deg=step, n_total=int(proj.count.sum()))
+                       solid_angle=return_solid_angle(proj, proj.pixel[rows]),
+                       n_total=int(proj.count.sum()))
     if report:
         report(0.3)
     h, w = proj.height, proj.width

@@ -147,7 +147,8 @@ class _PairPool:
 
 
 def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
-               params: OpeningsParams, step_deg: float, n_total: int) -> list[Wall]:
+               params: OpeningsParams, solid_angle: NDArray[np.float64],
+               n_total: int) -> list[Wall]:
     """Vertical wall planes by sequential, area-weighted RANSAC.
 
     Parameters
@@ -158,6 +159,10 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         Their surface normals (zero where unknown). A point supports a plane only where
         its surface faces the plane's way, so bands of rays that merely cross a plane
         (floor and ceiling strips along a radial plane) support nothing.
+    solid_angle : ndarray of shape (M,), steradians
+        The solid angle each sample's return stands for, measured on the scan
+        (:func:`glasscore.physics.method.return_solid_angle`): a sample's area on its
+        surface is its range squared times that.
     n_total : int
         Number of points the subsample stands for.
     """
@@ -165,8 +170,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         return []  # nothing far enough from the scanner to be a wall
     rng = np.random.default_rng(params.seed)
     r2 = np.einsum("ij,ij->i", pts, pts)
-    # Each sample stands for n_total/M rays of solid angle step^2: area ~ r^2.
-    area_per = r2 * np.radians(step_deg) ** 2 * (n_total / max(len(pts), 1))
+    # Each sample stands for n_total/M returns, each of its own measured solid angle.
+    area_per = r2 * np.asarray(solid_angle, dtype=np.float64) * (n_total / max(len(pts), 1))
     nrm = np.asarray(normals, dtype=np.float64)
     vertical_surface = np.abs(nrm[:, 2]) < 0.3
     z_lo, z_hi = np.percentile(pts[:, 2], [1, 99])

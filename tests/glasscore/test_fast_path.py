@@ -29,6 +29,7 @@ from glasscore import detect, get_preset, with_overrides
 from glasscore.checks import finite_bounds
 from glasscore.frustum import region_indices
 from glasscore.io import read_scan, write_las
+from glasscore.physics.method import return_solid_angle
 from glasscore.projection import Projection, angles_deg, grid_shape, pixel_of
 from tests.glasscore.conftest import COARSE
 from tests.glasscore.synthetic import scan_hole_room
@@ -184,7 +185,8 @@ def test_pixel_walls_match_per_pixel_rays(office):
     rows = proj.pixel >= 0
     normals = walls_stage.sample_normals(pts, s, proj, proj.pixel[rows])
     walls = walls_stage.find_walls(pts[rows] - s, normals, params=params.openings,
-                                   step_deg=proj.deg_per_px / 2, n_total=int(rows.sum()))
+                                   solid_angle=return_solid_angle(proj, proj.pixel[rows]),
+                                   n_total=int(rows.sum()))
     assert len(walls) >= 4
     fast = rays.pixel_walls(proj, walls)
     ref = _reference_pixel_walls(proj, walls)
@@ -369,7 +371,7 @@ def test_hypothesis_weights_match_reference_and_find_the_same_walls(office, monk
 
     def search():
         return walls_stage.find_walls(pts[rows] - s, normals, params=params.openings,
-                                      step_deg=proj.deg_per_px / 2,
+                                      solid_angle=return_solid_angle(proj, proj.pixel[rows]),
                                       n_total=int(rows.sum()))
 
     got = search()

@@ -194,7 +194,8 @@ def test_a_street_facade_keeps_the_top_of_its_tallest_building():
                             rng.uniform(6.0, 12.0, 400)])
     pts = np.vstack([low, tall])
     normals = np.tile([0.0, -1.0, 0.0], (len(pts), 1))
-    walls = find_walls(pts, normals, params=OpeningsParams(), step_deg=0.2,
+    walls = find_walls(pts, normals, params=OpeningsParams(),
+                       solid_angle=np.full(len(pts), np.radians(0.2) ** 2),
                        n_total=len(pts))
     assert len(walls) >= 1
     facade = walls[0]

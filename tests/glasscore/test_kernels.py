@@ -147,7 +147,7 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
     """The ray classes of the office sample, first for every wall and then redone for
     the survivors of a dropped one, compiled and in numpy."""
     from glasscore.physics import rays
-    from glasscore.physics.method import covered_pixels
+    from glasscore.physics.method import covered_pixels, return_solid_angle
     from glasscore.physics.walls import find_walls, sample_normals
     from glasscore.pipeline import project_for
 
@@ -157,7 +157,8 @@ def test_wall_classes_compiled_equal_numpy(office, monkeypatch):
     rows = np.flatnonzero(proj.pixel >= 0)[::3]
     walls = find_walls(scan.points[rows] - s,
                        sample_normals(scan.points, s, proj, proj.pixel[rows]),
-                       params=params.openings, step_deg=proj.deg_per_px / 2,
+                       params=params.openings,
+                       solid_angle=return_solid_angle(proj, proj.pixel[rows]),
                        n_total=int(proj.count.sum()))
     assert len(walls) >= 3
     covered = covered_pixels(proj)
