@@ -155,11 +155,9 @@ def _read_scene_points(path: Path) -> tuple[Any, Any]:
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
-    from scipy.spatial import cKDTree
-
     from glasscore.evaluation.matching import load_detections, score_scene
     from glasscore.evaluation.report import markdown_table, scores_document, write_report
-    from glasscore.evaluation.truth import TruthError, load_truth
+    from glasscore.evaluation.truth import TruthError, load_truth, scene_tree
 
     tol = _tolerance(args)
     if not args.truth.is_dir():
@@ -170,7 +168,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
     dets = load_detections(args.detections, scene_points=points, tolerance_m=tol)
     scanner = dets.scanner if dets.scanner is not None else sidecar
     truth = load_truth(args.truth, points, scanner=scanner, tolerance_m=tol, scene=args.name,
-                       default_scene=args.scene.stem, tree=cKDTree(points))
+                       default_scene=args.scene.stem, tree=scene_tree(points))
     score = score_scene(truth, dets)
     meta = {"source": str(args.scene), "detections": str(args.detections),
             "truth": str(args.truth), "preset": dets.preset,

@@ -46,7 +46,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from glasscore.errors import GlassError
 from glasscore.evaluation.matching import (
@@ -66,7 +65,13 @@ from glasscore.evaluation.report import (
     scores_document,
     write_report,
 )
-from glasscore.evaluation.truth import SceneTruth, TruthError, load_truth, read_json
+from glasscore.evaluation.truth import (
+    SceneTruth,
+    TruthError,
+    load_truth,
+    read_json,
+    scene_tree,
+)
 from glasscore.io import SCAN_SUFFIXES
 
 __all__ = [
@@ -423,7 +428,7 @@ def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> Loade
                              dtype=np.float64)
     else:
         scanner = np.asarray(glasscore.resolve_scanner(scan), dtype=np.float64)
-    tree = cKDTree(scan.points)
+    tree = scene_tree(scan.points)
     truth = load_truth(d / "truth", scan.points, scanner=scanner, tolerance_m=tolerance_m,
                        scene=d.name, tree=tree)
     project, side = _project_of(d, scan_path)

@@ -60,6 +60,7 @@ __all__ = [
     "plane_axes",
     "read_cloud_points",
     "robust_plane_rect",
+    "scene_tree",
 ]
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,18 @@ CLOUD_SUFFIXES = (".las", ".laz", ".ply", ".asc", ".xyz", ".txt", ".pts", ".pcd"
 GLASS_KINDS = ("window", "door", "curtain_wall_pane", "glass")
 #: What a detection of the right kind on a region of this kind would say.
 KIND_CLASS = {**{k: "glass" for k in GLASS_KINDS}, "mirror": "mirror", "opening": "opening"}
+
+
+def scene_tree(points: ArrayLike, /) -> cKDTree:
+    """A k-d tree over a scene's points whose indices are the points' rows. A row
+    without coordinates (a ring lidar's pulse that returned nothing, NaN in an organized
+    PCD) stands far out of reach, so it keeps its index and no cut point ever matches it
+    (cKDTree refuses non-finite data)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    finite = np.all(np.isfinite(pts), axis=1)
+    if not finite.all():
+        pts = np.where(finite[:, None], pts, 1e30)
+    return cKDTree(pts)
 
 
 class TruthError(GlassError):
@@ -495,7 +508,7 @@ def load_truth(truth_dir: str | Path, scene_points: ArrayLike, /, *,
         raise TruthError(f"tolerance_m must be > 0, got {tolerance_m}")
     pts = np.asarray(scene_points, dtype=np.float64).reshape(-1, 3)
     if tree is None:
-        tree = cKDTree(pts)
+        tree = scene_tree(pts)
     rj = tdir / "regions.json"
     doc = _load_regions_json(rj) if rj.is_file() else {}
     entries: list[tuple[dict[str, Any], str]] = [(e, "window") for e in doc.get("regions", [])]
