@@ -113,6 +113,23 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--no-plots", action="store_true")
 
 
+def _add_stress(sub: Any) -> None:
+    from glasscore.evaluation.simulate.stress import STRESSES
+
+    p = sub.add_parser("stress", help="copy simulated scenes with a real-scan stress applied",
+                       description="Copy every one-scan scene folder of SCENES_DIR into "
+                       "OUT/<stress>/, its scan stressed the way real scans are (dropouts, "
+                       "lost packets, an operator, thinning, no intensity, single echoes) "
+                       "and its truth cut down to match; then score them with "
+                       "'glasscore-eval suite OUT/<stress>'. Stresses: "
+                       + "; ".join(f"{k}: {v.description}" for k, v in STRESSES.items()))
+    p.add_argument("scenes_dir", type=Path, metavar="SCENES_DIR")
+    p.add_argument("--stress", action="append", dest="stresses", metavar="NAME",
+                   required=True, choices=sorted(STRESSES), help="repeatable")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--seed", type=int, default=0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``glasscore-eval`` argument parser."""
     parser = _Parser(prog="glasscore-eval",
@@ -125,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_score(sub)
     _add_suite(sub)
     _add_sweep(sub)
+    _add_stress(sub)
     _simulate_module().add_simulate_parser(sub)
     return parser
 
@@ -237,6 +255,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_stress(args: argparse.Namespace) -> int:
+    from glasscore.evaluation.simulate.stress import stress_scene
+    from glasscore.evaluation.suite import find_scene_dirs
+
+    scenes = find_scene_dirs(args.scenes_dir)
+    for stress in args.stresses:
+        for k, d in enumerate(scenes):
+            stress_scene(d, args.out / stress / d.name, stress, seed=args.seed + k,
+                         progress=lambda m: print(m, file=sys.stderr, flush=True))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``glasscore-eval``; returns the exit status (0 ok, 2 bad input, 70 a bug:
     :data:`glasscore.errors.BUG_STATUS`)."""
@@ -245,7 +275,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     commands: dict[str, Callable[[argparse.Namespace], int]] = {
-        "score": _cmd_score, "suite": _cmd_suite, "sweep": _cmd_sweep}
+        "score": _cmd_score, "suite": _cmd_suite, "sweep": _cmd_sweep, "stress": _cmd_stress}
     try:
         if args.command == "simulate":
             sim = _simulate_module()

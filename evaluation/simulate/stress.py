@@ -1,0 +1,226 @@
+"""Real-scan stresses: a simulated scene folder made to fail the way real scans do.
+
+:func:`stress_scene` copies a scene folder (its scan, sidecar, ``scene.json`` and truth)
+with one stress applied to the scan, and the truth cut down to the points that remain,
+so that the suite (``glasscore-eval suite STRESSED_DIR``) scores it as it scores any
+scene. Every stress is a documented setting of :data:`STRESSES`; the figures they use
+come from real scans:
+
+- **Dropouts** (``dropout-N``): N % of the returns lost at random. The real hand-held
+  64-ring frames of a glass corridor returned 495-556 of 600 azimuth steps per ring:
+  8-17 % of the pulses gave nothing (measured for this project, aggregate figures).
+- **Lost packets** (``bursts-15``): 15 % of the returns lost in runs of 30-600
+  consecutive returns, as whole UDP packets of a spinning lidar are lost (a packet
+  carries 16-32 azimuth columns of every ring: 64 rings x 16 columns = 1,024 returns
+  on a 64-ring head; Ouster and Hesai packet layouts). The scan order of the file is
+  the order of the runs.
+- **Operator** (``operator``): the person and rig carrying a hand-held or backpack
+  sensor: 30 % of the real frames' points lay within 1.5 m of the sensor, all in a
+  120 degree sector behind it, from -48 to +43 degrees of elevation. Here 20 % of all
+  returns, drawn from that sector (centred opposite the scene's first window), are
+  moved onto the operator, 0.4-1.5 m along their own ray: what lay beyond is hidden.
+- **Thinning** (``thin-2cm``, ``thin-5cm``, ``thin-10cm``): one point per voxel (the
+  first in the file's order), as exports and merged clouds are thinned: the real street
+  facades measured had about 5 cm spacing.
+- **No intensity** (``no-intensity``): intensity all zero (the reader then reports
+  none), as many exports and the real PCD rooms have.
+- **No return numbers** (``no-returns``): every point a single echo (LAS
+  ``return_number`` and ``number_of_returns`` 1), as single-return sensors and exports
+  that drop the field give.
+
+The truth: each region's cut cloud keeps only its points that remain (a region left
+with fewer than 3 points keeps its rectangle alone, which the scoring uses anyway);
+``points.npz`` keeps the kinds of the points that remain, and an operator's point is a
+direct return of no region.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from glasscore.errors import GlassError
+
+__all__ = ["STRESSES", "Stress", "stress_scene"]
+
+
+@dataclass(frozen=True)
+class Stress:
+    """One stress: what it does to a scan (see the module docstring for the source)."""
+
+    name: str
+    description: str
+
+
+STRESSES: dict[str, Stress] = {s.name: s for s in (
+    Stress("dropout-5", "5 % of the returns lost at random"),
+    Stress("dropout-10", "10 % of the returns lost at random"),
+    Stress("dropout-20", "20 % of the returns lost at random"),
+    Stress("bursts-15", "15 % of the returns lost in runs of 30-600 (lost packets)"),
+    Stress("operator", "an operator and rig within 1.5 m, 20 % of the returns, in a 120 "
+                       "degree sector behind the sensor"),
+    Stress("thin-2cm", "one point per 2 cm voxel"),
+    Stress("thin-5cm", "one point per 5 cm voxel"),
+    Stress("thin-10cm", "one point per 10 cm voxel"),
+    Stress("no-intensity", "intensity all zero"),
+    Stress("no-returns", "every point a single echo"),
+)}
+
+#: The operator's sector and reach (the real hand-held frames: within 1.5 m, a 120
+#: degree sector behind the sensor, -48 to +43 degrees of elevation), and the share of
+#: all returns it takes (10-30 % in the issue's figures; the middle).
+OPERATOR_SECTOR_DEG = 120.0
+OPERATOR_ELEVATION_DEG = (-48.0, 43.0)
+OPERATOR_RANGE_M = (0.4, 1.5)
+OPERATOR_SHARE = 0.20
+#: Lost packets: runs of this many consecutive returns.
+BURST_RUN = (30, 600)
+
+
+def _keep_random(n: int, lost: float, rng: np.random.Generator) -> NDArray[np.bool_]:
+    return rng.random(n) >= lost
+
+
+def _keep_bursts(n: int, lost: float, rng: np.random.Generator) -> NDArray[np.bool_]:
+    keep = np.ones(n, dtype=bool)
+    target = int(lost * n)
+    dropped = 0
+    while dropped < target:
+        run = int(rng.integers(BURST_RUN[0], BURST_RUN[1] + 1))
+        start = int(rng.integers(0, max(n - run, 1)))
+        before = int(np.count_nonzero(keep[start:start + run]))
+        keep[start:start + run] = False
+        dropped += before
+    return keep
+
+
+def _keep_voxel(points: NDArray[np.float64], size_m: float) -> NDArray[np.bool_]:
+    keys = np.floor((points - points.min(axis=0)) / size_m).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    keep = np.zeros(len(points), dtype=bool)
+    keep[first] = True
+    return keep
+
+
+def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
+              facing: NDArray[np.float64], rng: np.random.Generator,
+              ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The points with the operator's returns in place of some (and which)."""
+    rel = points - scanner
+    r = np.linalg.norm(rel, axis=1)
+    az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+    el = np.degrees(np.arcsin(np.clip(rel[:, 2] / np.maximum(r, 1e-9), -1, 1)))
+    behind = np.degrees(np.arctan2(-facing[1], -facing[0]))
+    off = (az - behind + 180.0) % 360.0 - 180.0
+    sector = ((np.abs(off) <= OPERATOR_SECTOR_DEG / 2) & (el >= OPERATOR_ELEVATION_DEG[0])
+              & (el <= OPERATOR_ELEVATION_DEG[1]) & (r > OPERATOR_RANGE_M[1]))
+    idx = np.flatnonzero(sector)
+    k = min(len(idx), int(OPERATOR_SHARE * len(points)))
+    moved = np.zeros(len(points), dtype=bool)
+    if k == 0:
+        return points, moved
+    pick = rng.choice(idx, size=k, replace=False)
+    moved[pick] = True
+    out = points.copy()
+    new_r = rng.uniform(*OPERATOR_RANGE_M, size=k)
+    out[pick] = scanner + rel[pick] / r[pick, None] * new_r[:, None]
+    return out, moved
+
+
+def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int = 0,
+                 progress: Callable[[str], None] | None = None) -> Path:
+    """Copy the scene folder ``src`` to ``dst`` with ``stress`` (a key of
+    :data:`STRESSES`) applied to its scan and the truth cut down to match.
+
+    Raises
+    ------
+    GlassError
+        An unknown stress, or a folder that is no one-scan LAS/LAZ scene.
+    """
+    import laspy
+
+    from glasscore.evaluation.suite import scene_scan_path
+    from glasscore.evaluation.truth import load_truth, scene_tree
+    from glasscore.io import read_sidecar_scanner, write_las
+
+    if stress not in STRESSES:
+        raise GlassError(f"unknown stress {stress!r}; expected one of {', '.join(STRESSES)}")
+    s, d = Path(src), Path(dst)
+    scan_path = scene_scan_path(s)
+    if scan_path.suffix.lower() not in (".las", ".laz"):
+        raise GlassError(f"{scan_path.name}: a stress needs a LAS/LAZ scene")
+    scanner = read_sidecar_scanner(scan_path)
+    if scanner is None:
+        raise GlassError(f"{s.name}: a stress needs a one-scan scene with its scanner file")
+    rng = np.random.default_rng(seed)
+    las = laspy.read(scan_path)
+    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
+    n = len(pts)
+    keep = np.ones(n, dtype=bool)
+    moved = np.zeros(n, dtype=bool)
+    if stress.startswith("dropout-"):
+        keep = _keep_random(n, int(stress.split("-")[1]) / 100.0, rng)
+    elif stress == "bursts-15":
+        keep = _keep_bursts(n, 0.15, rng)
+    elif stress.startswith("thin-"):
+        keep = _keep_voxel(pts, float(stress.removeprefix("thin-").removesuffix("cm")) / 100)
+    truth = load_truth(s / "truth", pts, scanner=scanner, scene=s.name, tree=scene_tree(pts))
+    if stress == "operator":
+        first = (truth.regions[0].rect.center if truth.regions
+                 else scanner + np.array([1.0, 0.0, 0.0]))
+        facing = np.asarray(first, dtype=np.float64) - scanner
+        pts, moved = _operator(pts, scanner, facing, rng)
+        las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
+    if stress == "no-intensity":
+        las.intensity = np.zeros(n, dtype=np.uint16)
+    if stress == "no-returns":
+        las.return_number = np.ones(n, dtype=np.uint8)
+        las.number_of_returns = np.ones(n, dtype=np.uint8)
+    if d.exists():
+        shutil.rmtree(d)
+    (d / "truth").mkdir(parents=True)
+    out = laspy.LasData(las.header)
+    out.points = las.points[keep]
+    out.write(d / scan_path.name)
+    shutil.copy2(scan_path.with_name(f"{scan_path.stem}.scanner.txt"),
+                 d / f"{scan_path.stem}.scanner.txt")
+    if (s / "scene.json").is_file():
+        doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
+        doc["stress"] = {"name": stress, "description": STRESSES[stress].description,
+                         "seed": seed, "points_kept": int(keep.sum()),
+                         "operator_points": int(moved.sum())}
+        (d / "scene.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    # the truth, on the points that remain
+    regions = json.loads((s / "truth" / "regions.json").read_text(encoding="utf-8"))
+    by_id = {r.id: r for r in truth.regions}
+    for entry in regions.get("regions", []):
+        region = by_id.get(int(entry["id"]))
+        if region is None or not entry.get("file"):
+            continue
+        idx = region.point_index[keep[region.point_index] & ~moved[region.point_index]]
+        if len(idx) >= 3:
+            write_las(d / "truth" / str(entry["file"]), pts[idx])
+        else:
+            del entry["file"]
+    (d / "truth" / "regions.json").write_text(json.dumps(regions, indent=1) + "\n",
+                                              encoding="utf-8")
+    pt = s / "truth" / "points.npz"
+    if pt.is_file():
+        with np.load(pt) as z:
+            arrays = {k: z[k] for k in z.files}
+        if "kind" in arrays:
+            arrays["kind"] = np.where(moved, 0, arrays["kind"]).astype(arrays["kind"].dtype)
+        if "pane" in arrays:
+            arrays["pane"] = np.where(moved, 0, arrays["pane"]).astype(arrays["pane"].dtype)
+        np.savez_compressed(d / "truth" / "points.npz",
+                            **{k: v[keep] if v.shape[:1] == (n,) else v
+                               for k, v in arrays.items()})
+    if progress is not None:
+        progress(f"{s.name}: {stress}, {int(keep.sum()):,} of {n:,} points kept")
+    return d

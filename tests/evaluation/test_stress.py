@@ -1,0 +1,77 @@
+"""The real-scan stresses (:mod:`glasscore.evaluation.simulate.stress`): each does to the
+scan what its docstring says, and the truth still fits the stressed scan."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import laspy
+import numpy as np
+import pytest
+
+from glasscore.evaluation.simulate import build_scene, load_point_truth, write_scene_folder
+from glasscore.evaluation.simulate.stress import STRESSES, stress_scene
+from glasscore.evaluation.suite import load_scene
+from glasscore.io import read_scan
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("stress") / "office"
+    write_scene_folder(build_scene("office", seed=1), d, step_deg=0.5,
+                       physics="real-glass-tls", seed=1)
+    return d
+
+
+@pytest.mark.parametrize("name", sorted(STRESSES))
+def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name: str):
+    out = stress_scene(scene, tmp_path / name, name, seed=3)
+    before, after = load_scene(scene), load_scene(out)
+    assert len(after.truth.regions) == len(before.truth.regions)
+    n0, n1 = len(before.scan.points), len(after.scan.points)
+    kind = load_point_truth(out)["kind"]
+    assert kind.shape == (n1,)
+    for r0, r1 in zip(before.truth.regions, after.truth.regions, strict=True):
+        assert np.allclose(r0.rect.corners, r1.rect.corners)  # the rectangles stay
+        assert len(r1.point_index) <= len(r0.point_index)
+    lost = 1 - n1 / n0
+    if name.startswith("dropout-"):
+        assert lost == pytest.approx(int(name.split("-")[1]) / 100, abs=0.01)
+    elif name == "bursts-15":
+        assert lost == pytest.approx(0.15, abs=0.01)
+        gone = np.flatnonzero(~np.isin(np.arange(n0), _kept_rows(scene, out)))
+        runs = np.split(gone, np.flatnonzero(np.diff(gone) > 1) + 1)
+        assert np.median([len(r) for r in runs]) >= 30  # whole packets, not single returns
+    elif name.startswith("thin-"):
+        size = float(name.removeprefix("thin-").removesuffix("cm")) / 100
+        keys = np.floor((after.scan.points - before.scan.points.min(axis=0)) / size)
+        assert len(np.unique(keys, axis=0)) == n1  # one point per voxel
+        assert n1 < 0.8 * n0
+    elif name == "operator":
+        r = np.linalg.norm(after.scan.points - after.scanner, axis=1)
+        moved = (r < 1.5) & (np.linalg.norm(before.scan.points - before.scanner, axis=1) >= 1.5)
+        assert moved.mean() == pytest.approx(0.20, abs=0.02)
+        assert np.all(kind[moved] == 0)  # the operator's returns are direct, of no pane
+        rel = after.scan.points[moved] - after.scanner
+        az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+        spread = (az - np.median(az) + 180) % 360 - 180
+        assert np.ptp(spread) <= 121  # one 120-degree sector
+    elif name == "no-intensity":
+        assert before.scan.intensity is not None and after.scan.intensity is None
+    elif name == "no-returns":
+        las = laspy.read(next(out.glob("*.la[sz]")))
+        assert np.all(np.asarray(las.return_number) == 1) and n1 == n0
+
+
+def _kept_rows(scene: Path, out: Path) -> np.ndarray:
+    a = read_scan(next(scene.glob("*.la[sz]"))).points
+    b = read_scan(next(out.glob("*.la[sz]"))).points
+    view = lambda p: np.ascontiguousarray(p).view("V24").ravel()  # noqa: E731
+    return np.flatnonzero(np.isin(view(a), view(b)))
+
+
+def test_an_unknown_stress_is_refused(scene: Path, tmp_path: Path):
+    from glasscore.errors import GlassError
+
+    with pytest.raises(GlassError, match="unknown stress"):
+        stress_scene(scene, tmp_path / "x", "rain")
