@@ -78,6 +78,11 @@ DIM_RATIO = 0.6
 #: An empty region must be at least this big, and one that reaches the ground a door's
 #: height: smaller ones are the shadows of things on the street (a parked car).
 EMPTY_MIN_M = (0.6, 0.8)
+#: The ground decides a wall's front only where it runs along at least this share of
+#: the wall's length (in bins of ``GROUND_BIN_M``): a street or a room's floor does, a
+#: shop floor seen through one door does not.
+GROUND_BIN_M = 0.5
+GROUND_MIN_ALONG = 0.3
 DOOR_HEIGHT_M = 1.8
 #: A door reaches the ground: its box starts within this of the wall's lowest cells.
 GROUND_M = 0.3
@@ -249,20 +254,28 @@ def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[
                 recess_max: float) -> float:
     """+1 where the wall's front (the side it was seen from) is along ``n``, else -1.
 
-    The ground or floor lies in front: a street, a sidewalk, a room's floor. Where the
-    ground is on both sides about equally (a shop floor seen through its windows) or
-    there is none (a facade cut out of its street), the recesses tell: a facade's
-    windows and doors are surfaces a little *behind* it, and what stands a little in
-    front (sills, signs) is far less."""
+    The ground or floor lies in front: a street, a sidewalk, a room's floor, running
+    along the wall. Ground that covers only a little of the wall's length decides
+    nothing: a shop floor seen through one door of a facade cut out of its street lies
+    *behind* it (86 such points turned a real facade inside out). There, or where the
+    ground is on both sides about equally or there is none, the recesses tell: a
+    facade's windows and doors are surfaces a little *behind* it, and what stands a
+    little in front (sills, signs) is far less."""
     u0, u1 = u_range
     votes = 0.0
     if len(ground_pts):
         gu = ground_pts @ t
-        g = ground_pts[(gu >= u0) & (gu <= u1)] @ n - c
+        inside = (gu >= u0) & (gu <= u1)
+        g, gu = ground_pts[inside] @ n - c, gu[inside]
         front, back = int(np.count_nonzero(g > 0)), int(np.count_nonzero(g < 0))
-        if max(front, back) >= 2 * max(min(front, back), 1):
+        more = g > 0 if front >= back else g < 0
+        n_bins = max(int(np.ceil((u1 - u0) / GROUND_BIN_M)), 1)
+        along = len(np.unique(np.clip(((gu[more] - u0) / GROUND_BIN_M).astype(np.int64),
+                                      0, n_bins - 1))) / n_bins
+        if (max(front, back) >= 2 * max(min(front, back), 1)
+                and along >= GROUND_MIN_ALONG):
             return 1.0 if front >= back else -1.0
-        votes = float(front - back)
+        votes = float(front - back) * min(along / GROUND_MIN_ALONG, 1.0)
     within = (u >= u0) & (u <= u1)
     near = within & (np.abs(side) > tol) & (np.abs(side) <= recess_max)
     ahead = int(np.count_nonzero(near & (side > 0)))

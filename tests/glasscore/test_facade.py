@@ -254,3 +254,33 @@ def test_a_position_that_does_not_explain_the_cloud_runs_the_facade_method(
                  "--preset", "physics", "--no-progress"]) == 0
     doc = json.loads((out2 / "windows.json").read_text(encoding="utf-8"))
     assert doc["preset"] == "physics" and doc["scanner"] == [2.5, 2.0, 1.5]
+
+
+def _facade_cut_out_of_its_street(floor_points: int, seed: int = 0) -> np.ndarray:
+    """A shop building's facade as a registered export gives it: no street, no ground, a
+    5 cm grid; recessed windows on two upper floors, a display window and a glass door
+    0.15 m behind the facade, and the only horizontal points a shop floor seen through
+    the door (``floor_points`` of them, 0.4-2.5 m behind the facade)."""
+    rng = np.random.default_rng(seed)
+    x, z = np.meshgrid(np.arange(0, 16, 0.05), np.arange(0, 9, 0.05))
+    x, z = x.ravel(), z.ravel()
+    upper = ((x % 4) > 1) & ((x % 4) < 3) & (((z > 3.6) & (z < 5.2)) | ((z > 6.4) & (z < 8.0)))
+    shop = (x > 1) & (x < 5) & (z > 0.6) & (z < 2.8)
+    door = (x > 6) & (x < 7.5) & (z < 2.3)
+    y = np.where(upper | shop | door, 0.15, 0.0)
+    floor = np.column_stack([rng.uniform(6.1, 7.4, floor_points),
+                             rng.uniform(0.4, 2.5, floor_points), np.zeros(floor_points)])
+    pts = np.vstack([np.column_stack([x, y, z]), floor])
+    return pts + rng.normal(0, 0.003, pts.shape) + np.array([85000.0, 445000.0, 10.0])
+
+
+@pytest.mark.parametrize("floor_points", [0, 86, 2000])
+def test_a_shop_floor_seen_through_a_door_does_not_turn_the_facade_inside_out(floor_points):
+    """The front is the side the facade was scanned from. A shop floor behind the door
+    is ground on the wrong side: it covers a door's width of a 16 m facade, and the
+    recessed windows say which side is the back (86 such points turned a real facade
+    inside out, so all its windows looked like shadows)."""
+    res = detect(_facade_cut_out_of_its_street(floor_points), scanner=None,
+                 params=get_preset("facade"))
+    assert len(res.windows) >= 8  # the 8 upper windows, the display window and the door
+    assert all(w.normal[1] < -0.99 for w in res.windows)  # towards the street (-y)
