@@ -449,7 +449,9 @@ def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
             continue
         n = np.round((pos[lines] - pos[best]) / p).astype(np.int64)
         teeth = int(n.max() - n.min()) + 1
-        if len(np.unique(n)) < GRID_MIN_TEETH * teeth:
+        # (two lines on one tooth and no other give no pitch to fit: the least squares
+        # over a single tooth is singular, and numpy's SVD failed on it)
+        if len(np.unique(n)) < max(2.0, GRID_MIN_TEETH * teeth):
             continue
         step, x0 = (float(v) for v in np.polyfit(n, pos[lines], 1, w=np.sqrt(weight[lines])))
         return x0, step

@@ -93,3 +93,15 @@ def test_the_mullion_pitch_holds_with_stray_separators():
 
 def test_no_grid_where_the_separators_have_no_common_pitch():
     assert _regular_grid(np.array([0.0, 0.61, 1.93, 2.41, 3.97, 5.3])) is None
+
+
+def test_lines_on_one_tooth_give_no_grid_and_no_crash():
+    """Lines 0.18 m apart fall on one tooth of a long pitch: where the comb that holds
+    most of the separators has only that tooth, there is no pitch to fit, and the least
+    squares over one tooth was singular (numpy's SVD failed: an internal error on a scan
+    that lost 15 % of its returns in bursts). Here the next pitch with two teeth is the
+    one found: -0.548 and -0.1 are 0.448 m apart."""
+    grid = _regular_grid(np.array([-0.731, -0.548, -0.548, -0.1]))
+    assert grid is not None
+    x0, step = grid
+    assert step == pytest.approx(0.448, abs=1e-6) and x0 == pytest.approx(-0.548, abs=1e-6)
