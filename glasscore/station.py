@@ -459,14 +459,16 @@ def hidden_share(points: NDArray[np.floating], position: NDArray[np.floating], /
     rng = np.random.default_rng(seed)
     if len(pts) > HIDDEN_TREE:
         pts = pts[rng.choice(len(pts), HIDDEN_TREE, replace=False)]
-    rel = pts - np.asarray(position, dtype=np.float64)
-    r = np.linalg.norm(rel, axis=1)
+    # (in place where it can be: this check is the peak of a small scan's memory)
+    u = pts - np.asarray(position, dtype=np.float64)
+    r = np.linalg.norm(u, axis=1)
     keep = r > 1e-9
-    rel, r = rel[keep], r[keep]
+    if not keep.all():
+        u, r = u[keep], r[keep]
     if len(r) < 2:
         return 0.0
-    u = rel / r[:, None]
-    tree = cKDTree(u)
+    u /= r[:, None]
+    tree = cKDTree(u, balanced_tree=False, compact_nodes=False)
     q = (np.arange(len(u)) if len(u) <= HIDDEN_SAMPLE
          else rng.choice(len(u), HIDDEN_SAMPLE, replace=False))
     # the ray spacing: the nearest other direction (exact duplicates, which some
