@@ -537,19 +537,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-    except KeyboardInterrupt:
+        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                            format="%(levelname)s %(name)s: %(message)s")
+        if not args.verbose:
+            # laspy logs a corrupt LAZ's error itself before raising it; the one
+            # `error:` line below says it
+            logging.getLogger("laspy").setLevel(logging.CRITICAL)
+        # A library's warning (numpy on a degenerate input, Dask) goes to the log, shown
+        # with -v, not into the one line the user gets
+        logging.captureWarnings(True)
+        logging.getLogger("py.warnings").setLevel(logging.INFO if args.verbose
+                                                  else logging.ERROR)
+    except KeyboardInterrupt:  # (a Ctrl-C before the work: still one line)
         sys.stderr.write("error: interrupted; no outputs were written\n")
         return 130
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    if not args.verbose:
-        # laspy logs a corrupt LAZ's error itself before raising it; the one `error:`
-        # line below says it
-        logging.getLogger("laspy").setLevel(logging.CRITICAL)
-    # A library's warning (numpy on a degenerate input, Dask) goes to the log, shown
-    # with -v, not into the one line the user gets
-    logging.captureWarnings(True)
-    logging.getLogger("py.warnings").setLevel(logging.INFO if args.verbose else logging.ERROR)
     try:
         return int(args.func(args))
     except GlassError as exc:
