@@ -488,60 +488,108 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
         typical = tuple(weighted_median(np.array([o.box[hi] - o.box[lo] for o in ops]), areas)
                         for lo, hi in ((0, 1), (2, 3)))
     grids = _separator_grid(ops, wall, proj, cls_img)
-    changed = True
-    while changed:
-        changed = False
-        for i in range(len(ops)):
-            for j in range(i + 1, len(ops)):
-                a, b = ops[i].box, ops[j].box
-                for axis in (0, 1):  # 0: side by side along u, 1: stacked along z
-                    lo, hi = (0, 1) if axis == 0 else (2, 3)
-                    olo, ohi = (2, 3) if axis == 0 else (0, 1)
-                    size = min(a[ohi] - a[olo], b[ohi] - b[olo])
-                    tol = max(0.15, 0.15 * size)
-                    if abs(a[olo] - b[olo]) > tol or abs(a[ohi] - b[ohi]) > tol:
-                        continue
-                    if typical is not None and max(a[hi], b[hi]) - min(a[lo], b[lo]) > \
-                            MAX_MERGED_SHARE * typical[axis]:
-                        continue
-                    first, second, gap, g = _gap_box(a, b, axis)
-                    if gap > params.bridge_m:
-                        continue
-                    centre = 0.5 * (first[hi] + second[lo])
-                    if _on_grid(centre, grids[axis], tol=max(0.5 * gap, 0.1)):
-                        continue  # a mullion (transom) of the wall's grid hides there
-                    if gap > 0.02:
-                        occluded, on_wall = box_classes(wall, proj, cls_img, g)
-                        if occluded < 0.6 or on_wall > 0.2:
-                            continue
-                    else:
-                        # Touching pieces: the pixels between them were no through
-                        # pixels. Wall there (a mullion narrower than a pixel) keeps
-                        # them apart; an occluder's edge does not.
-                        _, _, _, g = _gap_box(a, b, axis, pad=0.5 * pixel_size(
-                            ops[i], axis))
-                        _, on_wall = box_classes(wall, proj, cls_img, g)
-                        if on_wall > 0.2:
-                            continue
-                    box = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
-                    area_a = (a[1] - a[0]) * (a[3] - a[2]) * ops[i].fill
-                    area_b = (b[1] - b[0]) * (b[3] - b[2]) * ops[j].fill
-                    pa, pb = ops[i].bbox_px, ops[j].bbox_px
-                    ops[i] = Opening(
-                        wall=ops[i].wall, rect=_rect_on_wall(wall, box), box=box,
-                        pixels=np.concatenate([ops[i].pixels, ops[j].pixels]),
-                        bbox_px=union_bbox(pa, pb, proj.width),
-                        fill=min(1.0, (area_a + area_b) / max((box[1] - box[0])
-                                                               * (box[3] - box[2]), 1e-9)),
-                        score=0.0, kind="opening", evidence={})
-                    del ops[j]
-                    changed = True
-                    break
-                if changed:
-                    break
-            if changed:
+    # The first pair (in the order of the list) that joins is joined, then the search
+    # starts again. A pair's answer depends on its two pieces only, so it is kept: after
+    # a join only the pairs with the new piece are worked out (a wall of a thinned or
+    # packet-lossy scan falls into hundreds of pieces, and searching every pair again
+    # after every join took tens of minutes). The cheap tests come first, for all pairs
+    # at once; they are the loop's own, in the same order.
+    answers: dict[tuple[int, int], Opening | None] = {}
+    alive = list(ops)  # every piece made here stays referenced, so ids stay unique
+    while True:
+        joined: tuple[int, int, Opening] | None = None
+        for i, j in _join_candidates(ops, typical, params.bridge_m):
+            key = (id(ops[i]), id(ops[j]))
+            if key not in answers:
+                answers[key] = _try_join(ops[i], ops[j], wall, proj, cls_img, grids,
+                                         typical, params=params)
+            found = answers[key]
+            if found is not None:
+                joined = (i, j, found)
                 break
+        if joined is None:
+            break
+        i, j, merged = joined
+        ops[i] = merged
+        alive.append(merged)
+        del ops[j]
     return _completed_to_grid(ops, wall, proj, cls_img, grids, params=params)
+
+
+def _join_candidates(ops: list[Opening], typical: tuple[float, ...] | None,
+                     bridge_m: float) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i < j`` in order, that pass the cheap tests of
+    :func:`_try_join` along either axis (aligned across the gap, not larger than a pane,
+    a gap no wider than ``bridge_m``), worked out for all pairs at once."""
+    n = len(ops)
+    if n < 2:
+        return []
+    b = np.array([o.box for o in ops], dtype=np.float64)
+    ok = np.zeros((n, n), dtype=bool)
+    for axis in (0, 1):
+        lo, hi = (0, 1) if axis == 0 else (2, 3)
+        olo, ohi = (2, 3) if axis == 0 else (0, 1)
+        ext = b[:, ohi] - b[:, olo]
+        size = np.minimum(ext[:, None], ext[None, :])
+        tol = np.maximum(0.15, 0.15 * size)
+        good = ((np.abs(b[:, None, olo] - b[None, :, olo]) <= tol)
+                & (np.abs(b[:, None, ohi] - b[None, :, ohi]) <= tol))
+        if typical is not None:
+            span = (np.maximum(b[:, None, hi], b[None, :, hi])
+                    - np.minimum(b[:, None, lo], b[None, :, lo]))
+            good &= ~(span > MAX_MERGED_SHARE * typical[axis])
+        a_first = b[:, None, lo] <= b[None, :, lo]
+        gap = np.where(a_first, b[None, :, lo] - b[:, None, hi], b[:, None, lo] - b[None, :, hi])
+        good &= ~(gap > bridge_m)
+        ok |= good
+    i, j = np.nonzero(np.triu(ok, k=1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
+
+
+def _try_join(pa: Opening, pb: Opening, wall: Wall, proj: Projection,
+              cls_img: NDArray[np.int8], grids: tuple[tuple[float, float] | None, ...],
+              typical: tuple[float, ...] | None, *, params: OpeningsParams) -> Opening | None:
+    """``pa`` and ``pb`` joined into one opening where they are pieces of one pane (see
+    :func:`_merge_split_panes`), else None."""
+    a, b = pa.box, pb.box
+    for axis in (0, 1):  # 0: side by side along u, 1: stacked along z
+        lo, hi = (0, 1) if axis == 0 else (2, 3)
+        olo, ohi = (2, 3) if axis == 0 else (0, 1)
+        size = min(a[ohi] - a[olo], b[ohi] - b[olo])
+        tol = max(0.15, 0.15 * size)
+        if abs(a[olo] - b[olo]) > tol or abs(a[ohi] - b[ohi]) > tol:
+            continue
+        if typical is not None and max(a[hi], b[hi]) - min(a[lo], b[lo]) > \
+                MAX_MERGED_SHARE * typical[axis]:
+            continue
+        first, second, gap, g = _gap_box(a, b, axis)
+        if gap > params.bridge_m:
+            continue
+        centre = 0.5 * (first[hi] + second[lo])
+        if _on_grid(centre, grids[axis], tol=max(0.5 * gap, 0.1)):
+            continue  # a mullion (transom) of the wall's grid hides there
+        if gap > 0.02:
+            occluded, on_wall = box_classes(wall, proj, cls_img, g)
+            if occluded < 0.6 or on_wall > 0.2:
+                continue
+        else:
+            # Touching pieces: the pixels between them were no through pixels. Wall
+            # there (a mullion narrower than a pixel) keeps them apart; an occluder's
+            # edge does not.
+            _, _, _, g = _gap_box(a, b, axis, pad=0.5 * pixel_size(pa, axis))
+            _, on_wall = box_classes(wall, proj, cls_img, g)
+            if on_wall > 0.2:
+                continue
+        box = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
+        area_a = (a[1] - a[0]) * (a[3] - a[2]) * pa.fill
+        area_b = (b[1] - b[0]) * (b[3] - b[2]) * pb.fill
+        return Opening(
+            wall=pa.wall, rect=_rect_on_wall(wall, box), box=box,
+            pixels=np.concatenate([pa.pixels, pb.pixels]),
+            bbox_px=union_bbox(pa.bbox_px, pb.bbox_px, proj.width),
+            fill=min(1.0, (area_a + area_b) / max((box[1] - box[0]) * (box[3] - box[2]), 1e-9)),
+            score=0.0, kind="opening", evidence={})
+    return None
 
 
 def pixel_size(op: Opening, axis: int) -> float:

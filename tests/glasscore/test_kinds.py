@@ -208,3 +208,38 @@ def test_a_window_to_the_sky_with_dim_images_is_glass_not_a_mirror():
     assert decide_kind(sky_window, params=PARAMS).kind == "glass"
     mirror = dataclasses.replace(sky_window, ghost_ratio=0.9, n_dim=5)
     assert decide_kind(mirror, params=PARAMS).kind == "mirror"
+
+
+def test_join_candidates_are_the_pairs_the_cheap_tests_pass():
+    """The pieces a wall falls into are paired for joining with the loop's own cheap
+    tests (aligned across the gap, no larger than a pane, a gap within bridge_m), worked
+    out for all pairs at once: the same pairs as the tests pair by pair."""
+    from glasscore.physics.openings import MAX_MERGED_SHARE, _gap_box, _join_candidates
+
+    rng = np.random.default_rng(4)
+    boxes = []
+    for _ in range(60):
+        u0, z0 = rng.uniform(0, 8), rng.uniform(0, 2.5)
+        boxes.append((u0, u0 + rng.uniform(0.05, 1.5), z0, z0 + rng.uniform(0.05, 1.5)))
+    ops = [Opening(wall=0, rect=None, box=b, pixels=np.zeros(0, dtype=np.int64),  # type: ignore[arg-type]
+                   bbox_px=(0, 0, 1, 1), fill=1.0, score=0.0, kind="opening", evidence={})
+           for b in boxes]
+    typical = (0.9, 1.1)
+    expected = []
+    for i in range(len(ops)):
+        for j in range(i + 1, len(ops)):
+            a, b = boxes[i], boxes[j]
+            for axis in (0, 1):
+                lo, hi = (0, 1) if axis == 0 else (2, 3)
+                olo, ohi = (2, 3) if axis == 0 else (0, 1)
+                tol = max(0.15, 0.15 * min(a[ohi] - a[olo], b[ohi] - b[olo]))
+                if abs(a[olo] - b[olo]) > tol or abs(a[ohi] - b[ohi]) > tol:
+                    continue
+                if max(a[hi], b[hi]) - min(a[lo], b[lo]) > MAX_MERGED_SHARE * typical[axis]:
+                    continue
+                if _gap_box(a, b, axis)[2] > 0.3:
+                    continue
+                expected.append((i, j))
+                break
+    got = _join_candidates(ops, typical, 0.3)
+    assert got == expected and len(got) >= 5
