@@ -35,8 +35,8 @@ def _frame(name: str) -> Path:
     return path
 
 
-def test_three_frames_are_labelled():
-    assert len(LABELLED) >= 3
+def test_five_frames_are_labelled():
+    assert len(LABELLED) >= 5
 
 
 @pytest.mark.parametrize("name", LABELLED)
