@@ -35,8 +35,8 @@ def _frame(name: str) -> Path:
     return path
 
 
-def test_five_frames_are_labelled():
-    assert len(LABELLED) >= 5
+def test_the_six_ouster_frames_are_labelled():
+    assert len(LABELLED) >= 6
 
 
 @pytest.mark.parametrize("name", LABELLED)
