@@ -518,10 +518,8 @@ def _completed(futures: dict[Any, ScanJob]) -> Iterator[tuple[ScanJob, dict[str,
         elif exc is not None and not isinstance(exc, (OSError, MemoryError)):
             # the task catches every error of its own: what escapes it (a result that
             # cannot be sent back, say) is a bug too
-            import traceback
-
-            text = f"internal error {type(exc).__name__}: {text}"
-            doc = {"bug": "".join(traceback.format_exception(exc))}
+            doc = _bug(exc)
+            text = doc["error"]
         yield job, doc, text
 
 
@@ -775,8 +773,9 @@ def _write_las_stations(stage: Path, source: Path, jobs: Sequence[ScanJob],
     full = {name: np.zeros(n, dtype=dt) for name, dt in LABELS.items()}
     xyz = np.zeros((n, 3), dtype=np.float64)
     ghost = np.zeros(n, dtype=bool)
-    station = np.full(n, -1, dtype=np.int64)
+    station = np.full(n, -1, dtype=np.int64)  # each point's file among ``ran``'s
     ran = [j for j in jobs if j.index in done]
+    slot = {j.index: k for k, j in enumerate(ran)}
     for j in jobs:
         rows = np.load(cache_dir / "stations" / j.key / "rows.npy")
         xyz[rows] = np.load(cache_dir / "stations" / j.key / "xyz.npy", mmap_mode="r")
@@ -788,22 +787,19 @@ def _write_las_stations(stage: Path, source: Path, jobs: Sequence[ScanJob],
         with np.load(cache_dir / j.key / "labels.npz") as z:
             if z["ghost"].size:
                 ghost[rows] = z["ghost"]
-        station[rows] = ran.index(j)
+        station[rows] = slot[j.index]
     scan = Scan(points=xyz, intensity=None, scanner=None, source=source,
                 las_source=LasSource.of(source, n))
-    paths: list[Path] = []
-    group = np.full(n, -1, dtype=np.int64)
-    if per_scan:
-        paths = [parts_dir / "scans" / f"{stem}_scan{j.index}_glass.las" for j in ran]
-        group = station
     if clean:
         # A point belongs to one file of a pass: the clean copy gets a pass of its own.
         write_labelled_las(stage / f"{stem}_clean.las", scan, full, keep=~ghost)
     if not per_scan:
         write_labelled_las(stage / f"{stem}_glass.las", scan, full)
         write_ply(stage / f"{stem}_glass.ply", xyz, scalars=full)
-    elif paths:
-        write_labelled_las_groups(paths, scan, full, group=group)
+    elif ran:
+        write_labelled_las_groups(
+            [parts_dir / "scans" / f"{stem}_scan{j.index}_glass.las" for j in ran], scan,
+            full, group=station)
 
 
 @dataclass(frozen=True)
@@ -857,7 +853,7 @@ def write_scan_part(job: ScanJob, cache_dir: str, parts_dir: str, labels: ScanLa
         return _bug(exc)
 
 
-def _bug(exc: Exception, /) -> dict[str, Any]:
+def _bug(exc: BaseException, /) -> dict[str, Any]:
     """A task's result for a bug in glasscore's code: its one line and its traceback
     (``"bug"``), which the client writes to the bug report."""
     import traceback

@@ -306,8 +306,7 @@ def _run_detect(args: argparse.Namespace) -> int:
                                 timings=written_times)
     finally:
         bar.close()
-    timings = {**before, **result.timings_s,
-               **{k: v for k, v in written_times.items() if k not in before}}
+    timings = {**before, **result.timings_s, **written_times}
     _summary(sys.stdout, scan_name=str(args.scan), n_points=result.n_points, result=result,
              timings=timings, out=written["json"].parent, total=time.perf_counter() - t_all,
              preset=args.preset)

@@ -433,11 +433,12 @@ def reference_for(points: NDArray[np.float64], /, *, given: NDArray[np.float64] 
 #: return ring lidar records through glass and leaves, is no sign of another station).
 #: The neighbourhood follows the scan's sampling, so a grazing floor or a depth edge
 #: inside a coarse bin is not taken for hiding. Measured: the real ring-lidar frames of
-#: seven sensor models from their own origins 0.0-4.9 % (the dual-return Hesai rooms the
-#: most; with fixed 0.5 degree bins it was 2-18 %), the real PCD rooms 0 %, the simulated
-#: one-station scans of the suites and samples and a street merged from three stations
-#: seen from one of them: see docs/results.md. Above ``MAX_HIDDEN`` one position does
-#: not explain the cloud.
+#: seven sensor models from their own origins 0.0-0.7 % (with fixed 0.5 degree bins it
+#: was 2-18 %, the dual returns of the Hesai rooms included), the real PCD rooms 0 %,
+#: the realistic suite's simulated scenes 0.0-0.7 %; two rooms merged, seen from one,
+#: over 5 %; a street merged from stations along one road only 0.5-2.2 % (it is nearly
+#: all in view of each): see docs/results.md. Above ``MAX_HIDDEN`` one position does not
+#: explain the cloud.
 MAX_HIDDEN = 0.05
 #: Directions the neighbourhoods are taken among, and points tested, at most.
 HIDDEN_TREE = 2_000_000
