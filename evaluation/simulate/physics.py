@@ -319,11 +319,37 @@ class PhysicsParams:
     def calibrated_glass_wall_tls(cls) -> PhysicsParams:
         """The same glass, seen by a terrestrial laser scanner (preset ``real-glass-tls``).
 
-        Only the range noise differs: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++
-        models it (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m =
-        0.005``), where the spinning lidar's is 3 cm. Use it with the ``tls`` pattern.
+        Two settings differ, both the scanner's and not the glass's:
+
+        - the range noise: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++ models it
+          (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m = 0.005``),
+          where the spinning lidar's is 3 cm;
+        - the sensitivity: a survey TLS ranges natural targets of 20 % reflectivity to
+          280 m (RIEGL VZ-400 data sheet, long-range mode), which under the lidar
+          equation above is a 10 % target at 198 m (``280 / sqrt(2)``), where the
+          short-range spinning lidar reaches 24.5 m. With the spinning lidar's
+          sensitivity, a facade 8-11 m across the street returned nothing from the
+          faint pane glints and the inside behind the glass, and its windows came out
+          as holes; with the TLS's they hold points at about the wall's density, as the
+          real street-side TLS facades do (0.5-1.8 times the facade's points per m²).
+
+        Use it with the ``tls`` pattern.
         """
-        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005)
+        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005,
+                       detection_range_m=198.0)
+
+    @classmethod
+    def calibrated_glass_wall_street(cls) -> PhysicsParams:
+        """The same glass, seen by a street-class spinning lidar (preset
+        ``real-glass-os1``): the 64-ring lidar's model with the sensitivity of an Ouster
+        OS1, 40 m on a 10 % Lambertian target in 100 klx sunlight (Ouster OS1 data
+        sheet). Real street frames of Ouster sensors show why it matters: of the rays
+        into 55 hand-labelled street windows 9-19 m away, nearly every one returned
+        (the windows' returns per square degree match the sensor's beam grid), about
+        40 % of them from within 0.3 m of the pane's plane. The short-range sensor's
+        24.5 m leaves such windows empty.
+        """
+        return replace(cls.calibrated_glass_wall(), detection_range_m=40.0)
 
     @property
     def multi_return(self) -> bool:
@@ -372,6 +398,7 @@ PHYSICS_PRESETS: dict[str, PhysicsParams] = {
     "legacy": PhysicsParams.legacy(),
     "real-glass-64": PhysicsParams.calibrated_glass_wall(),
     "real-glass-tls": PhysicsParams.calibrated_glass_wall_tls(),
+    "real-glass-os1": PhysicsParams.calibrated_glass_wall_street(),
 }
 
 
