@@ -30,8 +30,12 @@ or deeper in an entrance. The method therefore looks at the wall's plane, not at
    rows whose surface comes forward to the wall band, or a run of wall cells across it.
 4. **Kind.** A region with a surface in its recess (glass, frames) is ``glass``; a
    door-high region reaching the ground with no surface in it, only what lies far
-   behind, is an ``opening``. A framed region nothing was seen in, with something
-   standing in front of it, is that thing's shadow and is dropped.
+   behind, is an ``opening``. A framed region nothing was seen in is missing data and
+   is dropped: without a position no ray is known to have gone through it, and real
+   windows are not empty (on the measured TLS facades they held 0.5-1.8 times the
+   wall's points per m²; in real street frames of spinning lidars nearly every ray
+   into a window 9-19 m away returned). Such a gap is a cut-out (a removed shop sign),
+   the shadow of something in front, or a part no station saw.
 
    A closed shutter or door leaf in a recess is *not* told from glass: it is as flat
    and as recessed as a pane. Brightness would tell them apart on most facades (glass
@@ -75,9 +79,6 @@ THROUGH_M = 0.3
 #: Dim: below this share of the wall's median intensity (the measured windows' ratio was
 #: 0.10-0.46 on three of the four facades).
 DIM_RATIO = 0.6
-#: An empty region must be at least this big, and one that reaches the ground a door's
-#: height: smaller ones are the shadows of things on the street (a parked car).
-EMPTY_MIN_M = (0.6, 0.8)
 #: The ground decides a wall's front only where it runs along at least this share of
 #: the wall's length (in bins of ``GROUND_BIN_M``): a street or a room's floor does, a
 #: shop floor seen through one door does not.
@@ -95,11 +96,8 @@ OFFSET_MIN_POINTS = 30
 #: it: a gap behind it is a shadow, not a window, unless a recess shows through.
 FRONT_M = 1.0
 #: A window holds points (glass, frames, the inside): on the measured facades they were
-#: as dense as the wall. A framed region with points in fewer of its cells than this,
-#: with something standing in front of a third of it (more than a sill), is the shadow
-#: of that thing, not a window.
-#: (Empty framed regions with nothing in front are kept: glass seen at a steep angle
-#: returns little, and a dark inside nothing.)
+#: as dense as the wall. A framed region with points in fewer of its cells than this is
+#: missing data (a cut-out, a shadow, a gap between scans), not a window.
 MIN_SEEN = 0.2
 #: Frame members (mullions, transoms): cells standing this far in front of the pane's
 #: median surface, holding this many times its median points, or this much less dim; a
@@ -726,19 +724,17 @@ def _judge(g: _Grid, b: _Box, p: FacadeParams
     recess_share = float(recess.mean())
     shadow = float(((g.n_front[sl] > 0) & ~recess).mean())
     feats["shadow_share"] = shadow
-    if float(has.mean()) < MIN_SEEN and shadow > 0.3:
-        return False, (f"nothing seen in it ({float(has.mean()):.0%} of its cells hold "
-                       f"points) and something in front ({shadow:.0%}): a shadow"), "", 0.0, feats
-    width_m = (b.c1 - b.c0 + 1) * g.cell
-    height_m = (b.r1 - b.r0 + 1) * g.cell
-    if float(has.mean()) < MIN_SEEN and (width_m < EMPTY_MIN_M[0] or height_m < EMPTY_MIN_M[1]
-                                         or (b.reaches_ground and height_m < DOOR_HEIGHT_M)):
-        return False, (f"nothing seen in it ({float(has.mean()):.0%} of its cells hold "
-                       "points), and too small or too low for a window or a door"
-                       ), "", 0.0, feats
+    seen = float(has.mean())
+    if seen < MIN_SEEN:
+        why = (f"something in front ({shadow:.0%}): its shadow" if shadow > 0.3 else
+               "missing data (a cut-out, an occlusion or a gap between scans), "
+               "not a window")
+        return False, (f"nothing seen in it ({seen:.0%} of its cells hold points) and "
+                       f"no ray known to have gone through: {why}"), "", 0.0, feats
     if shadow > 0.5:
         return False, (f"hidden behind something in front of the wall ({shadow:.0%} of its "
                        "cells)"), "", 0.0, feats
+    height_m = (b.r1 - b.r0 + 1) * g.cell
     door_high = height_m >= DOOR_HEIGHT_M
     if b.reaches_ground and door_high and recess_share < 0.2:
         return True, "", "opening", float(np.clip(1.0 - recess_share * 2.5, 0.5, 1.0)), feats

@@ -121,13 +121,17 @@ def test_the_empty_gap_behind_a_sign_is_a_shadow_not_a_window() -> None:
                for c in res.candidates if not c.accepted)
 
 
-def test_an_empty_framed_gap_with_nothing_in_front_is_kept() -> None:
-    # glass seen steeply returns little and a dark inside nothing: the gap is the window
-    pts, inten = _facade([(1.0, 2.5, 1.0, 2.6)])
-    hole = (pts[:, 0] >= 6.0) & (pts[:, 0] <= 7.5) & (pts[:, 2] >= 1.0) & (pts[:, 2] <= 2.6)
-    res = detect(pts[~hole], scanner=None, params=get_preset("facade"), intensity=inten[~hole])
-    assert len(res.windows) == 2
-    assert max(_iou(w, (6.0, 7.5, 1.0, 2.6)) for w in res.windows) > 0.7
+def test_an_empty_band_where_a_sign_was_cut_out_is_missing_data_not_a_window() -> None:
+    # real street exports have shop signs cut out of the cloud: a band between storeys
+    # holds no points at all; without a position no ray is known to have gone through
+    # it, and real windows are not empty, so it is no window
+    pts, inten = _facade(WINDOWS)
+    band = (pts[:, 0] >= 3.0) & (pts[:, 0] <= 9.0) & (pts[:, 2] >= 3.0) & (pts[:, 2] <= 3.9)
+    res = detect(pts[~band], scanner=None, params=get_preset("facade"), intensity=inten[~band])
+    assert not any(_iou(w, (3.0, 9.0, 3.0, 3.9)) > 0.3 for w in res.windows)
+    assert any("missing data" in c.reason for c in res.candidates if not c.accepted)
+    for box in WINDOWS:
+        assert max(_iou(w, box) for w in res.windows) > 0.7
 
 
 def test_a_bowed_wall_and_near_flush_bright_glass() -> None:
