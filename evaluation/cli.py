@@ -119,7 +119,8 @@ def _add_stress(sub: Any) -> None:
     p = sub.add_parser("stress", help="copy simulated scenes with a real-scan stress applied",
                        description="Copy every one-scan scene folder of SCENES_DIR into "
                        "OUT/<stress>/, its scan stressed the way real scans are (dropouts, "
-                       "lost packets, an operator, thinning, no intensity, single echoes) "
+                       "lost packets, an operator, thinning, no intensity, single echoes, cut-out "
+                       "signs, no ground) "
                        "and its truth cut down to match; then score them with "
                        "'glasscore-eval suite OUT/<stress>'. Stresses: "
                        + "; ".join(f"{k}: {v.description}" for k, v in STRESSES.items()))

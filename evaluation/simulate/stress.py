@@ -27,6 +27,17 @@ come from real scans:
 - **No return numbers** (``no-returns``): every point a single echo (LAS
   ``return_number`` and ``number_of_returns`` 1), as single-return sensors and exports
   that drop the field give.
+- **Cut-out signs** (``cut-signs``): every point on or in front of a shop sign of the
+  scene (its box in ``scene.json``, 0.1 m around) removed, as the real street-side
+  exports had their signs cut out: a band with no points at all between storeys, where
+  the sign hid the wall.
+- **No ground** (``no-ground``): the points of the street, the sidewalks and the curbs
+  (the scene's surfaces of those labels, 0.1 m around) removed, as the real facades
+  were cut out of their street; what lies behind the facade (a shop floor seen through
+  a door) stays.
+
+The last two need a scene made from a layout with such surfaces (``storefront``); the
+others work on any LAS/LAZ scene. Only ``operator`` needs the scanner's position.
 
 The truth: each region's cut cloud keeps only its points that remain (a region left
 with fewer than 3 points keeps its rectangle alone, which the scoring uses anyway);
@@ -70,7 +81,15 @@ STRESSES: dict[str, Stress] = {s.name: s for s in (
     Stress("thin-10cm", "one point per 10 cm voxel"),
     Stress("no-intensity", "intensity all zero"),
     Stress("no-returns", "every point a single echo"),
+    Stress("cut-signs", "shop signs cut out of the cloud (0.1 m around their boxes)"),
+    Stress("no-ground", "the street, sidewalks and curbs cut away (0.1 m around)"),
 )}
+
+#: How far around a sign's box or a ground surface points are cut (metres).
+CUT_MARGIN_M = 0.1
+#: Labels of the scene's ground surfaces (``no-ground``) and sign boxes (``cut-signs``).
+GROUND_LABELS = ("street", "sidewalk", "curb")
+SIGN_LABELS = ("shop sign",)
 
 #: The operator's sector and reach (the real hand-held frames: within 1.5 m, a 120
 #: degree sector behind the sensor, -48 to +43 degrees of elevation), and the share of
@@ -106,6 +125,51 @@ def _keep_voxel(points: NDArray[np.float64], size_m: float) -> NDArray[np.bool_]
     keep = np.zeros(len(points), dtype=bool)
     keep[first] = True
     return keep
+
+
+def _in_boxes(points: NDArray[np.float64], boxes: list[dict[str, object]], margin: float
+              ) -> NDArray[np.bool_]:
+    """Points inside any of ``scene.json``'s boxes (centre of the base, size, yaw),
+    grown by ``margin``."""
+    out = np.zeros(len(points), dtype=bool)
+    for b in boxes:
+        cx, cy, z0 = (float(v) for v in b["center"])  # type: ignore[attr-defined]
+        sx, sy, sz = (float(v) for v in b["size"])  # type: ignore[attr-defined]
+        yaw = np.radians(float(b.get("yaw_deg", 0.0)))  # type: ignore[attr-defined, arg-type]
+        dx, dy = points[:, 0] - cx, points[:, 1] - cy
+        a = dx * np.cos(yaw) + dy * np.sin(yaw)
+        c = -dx * np.sin(yaw) + dy * np.cos(yaw)
+        out |= ((np.abs(a) <= sx / 2 + margin) & (np.abs(c) <= sy / 2 + margin)
+                & (points[:, 2] >= z0 - margin) & (points[:, 2] <= z0 + sz + margin))
+    return out
+
+
+def _on_rects(points: NDArray[np.float64], rects: list[dict[str, object]], margin: float
+              ) -> NDArray[np.bool_]:
+    """Points within ``margin`` of any of ``scene.json``'s rectangles (centre, u, v,
+    width, height)."""
+    out = np.zeros(len(points), dtype=bool)
+    for r in rects:
+        c = np.asarray(r["center"], dtype=np.float64)
+        u = np.asarray(r["u"], dtype=np.float64)
+        v = np.asarray(r["v"], dtype=np.float64)
+        n = np.cross(u, v)
+        rel = points - c
+        out |= ((np.abs(rel @ n) <= margin)
+                & (np.abs(rel @ u) <= float(r["width_m"]) / 2 + margin)  # type: ignore[arg-type]
+                & (np.abs(rel @ v) <= float(r["height_m"]) / 2 + margin))  # type: ignore[arg-type]
+    return out
+
+
+def _scene_doc(s: Path, stress: str) -> dict[str, object]:
+    try:
+        doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise GlassError(f"{s.name}: the {stress} stress needs the scene's scene.json "
+                         f"({exc})") from None
+    if not isinstance(doc, dict):
+        raise GlassError(f"{s.name}: scene.json is not a scene description")
+    return doc
 
 
 def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -155,9 +219,17 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     scan_path = scene_scan_path(s)
     if scan_path.suffix.lower() not in (".las", ".laz"):
         raise GlassError(f"{scan_path.name}: a stress needs a LAS/LAZ scene")
+    from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE
+
     scanner = read_sidecar_scanner(scan_path)
-    if scanner is None:
-        raise GlassError(f"{s.name}: a stress needs a one-scan scene with its scanner file")
+    kept = s / "truth" / TRUTH_SCANNER_FILE  # a registered export keeps it with the truth
+    truth_scanner = scanner
+    if scanner is None and kept.is_file():
+        truth_scanner = np.asarray(json.loads(kept.read_text(encoding="utf-8"))["scanner"],
+                                   dtype=np.float64)
+    if scanner is None and stress == "operator":
+        raise GlassError(f"{s.name}: the operator stress needs a one-scan scene with its "
+                         "scanner file")
     rng = np.random.default_rng(seed)
     las = laspy.read(scan_path)
     pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
@@ -170,8 +242,27 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         keep = _keep_bursts(n, 0.15, rng)
     elif stress.startswith("thin-"):
         keep = _keep_voxel(pts, float(stress.removeprefix("thin-").removesuffix("cm")) / 100)
-    truth = load_truth(s / "truth", pts, scanner=scanner, scene=s.name, tree=scene_tree(pts))
-    if stress == "operator":
+    elif stress in ("cut-signs", "no-ground"):
+        doc = _scene_doc(s, stress)
+        if stress == "cut-signs":
+            items = [b for b in doc.get("boxes", []) if b.get("label") in SIGN_LABELS]
+        else:
+            items = [r for r in doc.get("surfaces", []) if r.get("label") in GROUND_LABELS]
+        if not items:
+            raise GlassError(f"{s.name}: the {stress} stress needs a scene with "
+                             f"{'shop signs' if stress == 'cut-signs' else 'a street'} "
+                             "(the storefront layout)")
+        # scene.json holds the layout's local geometry: the points go back to it
+        from glasscore.evaluation.simulate.model import rotation_z
+
+        origin = np.asarray(doc.get("origin", (0.0, 0.0, 0.0)), dtype=np.float64)
+        local = (pts - origin) @ rotation_z(float(doc.get("rotation_deg", 0.0)))
+        cut = (_in_boxes(local, items, CUT_MARGIN_M) if stress == "cut-signs"
+               else _on_rects(local, items, CUT_MARGIN_M))
+        keep = ~cut
+    truth = load_truth(s / "truth", pts, scanner=truth_scanner, scene=s.name,
+                       tree=scene_tree(pts))
+    if stress == "operator" and scanner is not None:
         first = (truth.regions[0].rect.center if truth.regions
                  else scanner + np.array([1.0, 0.0, 0.0]))
         facing = np.asarray(first, dtype=np.float64) - scanner
@@ -188,8 +279,11 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     out = laspy.LasData(las.header)
     out.points = las.points[keep]
     out.write(d / scan_path.name)
-    shutil.copy2(scan_path.with_name(f"{scan_path.stem}.scanner.txt"),
-                 d / f"{scan_path.stem}.scanner.txt")
+    sidecar = scan_path.with_name(f"{scan_path.stem}.scanner.txt")
+    if sidecar.is_file():
+        shutil.copy2(sidecar, d / sidecar.name)
+    if kept.is_file():
+        shutil.copy2(kept, d / "truth" / kept.name)
     if (s / "scene.json").is_file():
         doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
         doc["stress"] = {"name": stress, "description": STRESSES[stress].description,

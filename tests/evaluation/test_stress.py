@@ -23,7 +23,11 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
-@pytest.mark.parametrize("name", sorted(STRESSES))
+#: Stresses that need a street (the storefront layout): tested on one below.
+STREET_ONLY = ("cut-signs", "no-ground")
+
+
+@pytest.mark.parametrize("name", sorted(set(STRESSES) - set(STREET_ONLY)))
 def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name: str):
     out = stress_scene(scene, tmp_path / name, name, seed=3)
     before, after = load_scene(scene), load_scene(out)
@@ -75,3 +79,44 @@ def test_an_unknown_stress_is_refused(scene: Path, tmp_path: Path):
 
     with pytest.raises(GlassError, match="unknown stress"):
         stress_scene(scene, tmp_path / "x", "rain")
+
+
+@pytest.fixture(scope="module")
+def street(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("stress") / "storefront"
+    write_scene_folder(build_scene("storefront", seed=2), d, step_deg=0.5,
+                       physics="real-glass-tls", seed=1)
+    return d
+
+
+@pytest.mark.parametrize("name", STREET_ONLY)
+def test_signs_and_the_street_are_cut_out_of_a_facade(street: Path, tmp_path: Path,
+                                                      name: str):
+    import json
+
+    from glasscore.evaluation.simulate.stress import CUT_MARGIN_M, _in_boxes, _on_rects
+
+    out = stress_scene(street, tmp_path / name, name, seed=3)
+    before, after = load_scene(street), load_scene(out)
+    assert len(after.truth.regions) == len(before.truth.regions)
+    doc = json.loads((street / "scene.json").read_text(encoding="utf-8"))
+    if name == "cut-signs":
+        signs = [b for b in doc["boxes"] if b["label"] == "shop sign"]
+        assert signs
+        assert _in_boxes(before.scan.points, signs, CUT_MARGIN_M).sum() > 100
+        assert not _in_boxes(after.scan.points, signs, CUT_MARGIN_M).any()
+    else:
+        ground = [r for r in doc["surfaces"] if r["label"] in ("street", "sidewalk", "curb")]
+        floors = [r for r in doc["surfaces"] if r["label"] == "shop floor"]
+        assert _on_rects(before.scan.points, ground, CUT_MARGIN_M).sum() > 1000
+        assert not _on_rects(after.scan.points, ground, CUT_MARGIN_M).any()
+        # a shop floor seen through the glass stays
+        assert _on_rects(after.scan.points, floors, 0.02).sum() > 0
+    assert len(after.scan.points) < len(before.scan.points)
+
+
+def test_a_street_stress_on_a_scene_without_a_street_is_refused(scene: Path, tmp_path: Path):
+    from glasscore.errors import GlassError
+
+    with pytest.raises(GlassError, match="storefront"):
+        stress_scene(scene, tmp_path / "x", "cut-signs")
