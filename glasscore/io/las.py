@@ -396,3 +396,70 @@ def write_labelled_las_groups(paths: Sequence[str | os.PathLike[str]], scan: Sca
                     if cuts[k + 2] > cuts[k + 1]:
                         writer.write_points(rec[order[cuts[k + 1]:cuts[k + 2]]])
             start = stop
+
+
+#: GeoTIFF key of a projected coordinate system's EPSG code (GeoTIFF 1.0, 6.3.3.1), and
+#: the value that means "user-defined" (no code).
+_PROJECTED_CS_KEY = 3072
+_USER_DEFINED = 32767
+
+
+def las_crs_name(path: str | os.PathLike[str], /) -> str | None:
+    """The projected coordinate system a LAS/LAZ file's header names, as ``"EPSG:NNNN"``
+    where it gives a code, else the WKT's own name; None when it names none.
+
+    Read from the OGC WKT (E)VLR first (LAS 1.4; for a compound system its outer code,
+    e.g. a projection with a height datum), else from the GeoTIFF keys
+    (``ProjectedCSTypeGeoKey``). Only the header is read. The WKT text is parsed here,
+    not through pyproj (not a dependency): the code is the last ``AUTHORITY`` (WKT1) or
+    ``ID`` (WKT2), which is the outermost one.
+
+    Raises
+    ------
+    InputFileError
+        If the header cannot be read.
+    """
+    import laspy
+
+    p = Path(path)
+    try:
+        with laspy.open(p) as reader:
+            header = reader.header
+            records = list(header.vlrs) + list(header.evlrs or [])
+    except (OSError, ValueError, laspy.errors.LaspyException) as exc:
+        raise InputFileError(f"cannot read the header of {p.name!r} for its coordinate "
+                             f"system: {exc}") from exc
+    for vlr in records:
+        if isinstance(vlr, laspy.vlrs.known.WktCoordinateSystemVlr):
+            name = wkt_crs_name(vlr.string)
+            if name is not None:
+                return name
+    for vlr in records:
+        if isinstance(vlr, laspy.vlrs.known.GeoKeyDirectoryVlr):
+            for key in vlr.geo_keys:
+                if (key.id == _PROJECTED_CS_KEY and key.tiff_tag_location == 0
+                        and 0 < key.value_offset < _USER_DEFINED):
+                    return f"EPSG:{key.value_offset}"
+    return None
+
+
+def wkt_crs_name(wkt: str, /) -> str | None:
+    """``"EPSG:NNNN"`` for an OGC WKT (1 or 2) whose outermost authority is EPSG, else
+    the system's own name (its first quoted string), else None.
+
+    Examples
+    --------
+    >>> wkt_crs_name('PROJCS["Amersfoort / RD New",GEOGCS["Amersfoort",'
+    ...              'AUTHORITY["EPSG","4289"]],AUTHORITY["EPSG","28992"]]')
+    'EPSG:28992'
+    >>> wkt_crs_name('PROJCRS["a local grid",BASEGEOGCRS["x"]]')
+    'a local grid'
+    """
+    import re
+
+    text = wkt.strip().rstrip("\0")
+    codes = re.findall(r'(?:AUTHORITY|ID)\[\s*"EPSG"\s*,\s*"?(\d+)"?', text, flags=re.I)
+    if codes:
+        return f"EPSG:{codes[-1]}"
+    name = re.search(r'^\s*\w+\[\s*"([^"]+)"', text)
+    return name.group(1).strip() if name and name.group(1).strip() else None
