@@ -60,6 +60,7 @@ from glasscore.io import (
     write_ply,
 )
 from glasscore.io.atomic import write_at
+from glasscore.io.ifc import IFC_NAME, crs_for, write_ifc
 from glasscore.io.las import (
     las_part_header,
     las_part_records,
@@ -68,7 +69,7 @@ from glasscore.io.las import (
 )
 from glasscore.io.ply import ply_part_records, ply_record_size, start_ply_from_parts
 from glasscore.io.scan import first_line
-from glasscore.outputs import move_into, staging, windows_obj, write_images
+from glasscore.outputs import move_into, remove_stale, staging, windows_obj, write_images
 from glasscore.params import Params, to_dict
 from glasscore.pipeline import detect
 from glasscore.result import Window
@@ -526,13 +527,16 @@ def _completed(futures: dict[Any, ScanJob]) -> Iterator[tuple[ScanJob, dict[str,
 def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], out: Path,
                   /, *, source: Path, display_source: str, preset: str, params: Params,
                   cache_dir: Path, by: str, overwrite: bool, clean: bool = False,
+                  ifc: bool = False, crs: str | None = None,
                   per_scan: bool = False, stations: LasStations | None = None,
                   failures: Sequence[Failure] = (), client: Any,
                   progress: Progress | None = None,
                   ) -> tuple[dict[str, Path], dict[str, Any], list[FusedWindow]]:
     """Fuse the scans' windows and write the output contract for the project; the
     ``failures`` (``--skip-failed``) are listed in ``scans_failed``. Each scan's
-    labelled part is made by :func:`write_scan_part` on the Dask ``client``.
+    labelled part is made by :func:`write_scan_part` on the Dask ``client``. With
+    ``ifc``, the fused windows also go into ``windows.ifc`` (with the scans each was
+    seen from), georeferenced in ``crs`` (None: the one a LAS/LAZ ``source`` names).
 
     Returns the paths written by role, the ``windows.json`` document and the fused
     windows.
@@ -613,6 +617,9 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
             raise OutputError(f"--clean needs ghost points, which only the physics preset "
                               f"finds; preset {preset!r} does not")
         names["clean"] = f"{stem}_clean.las"
+    if ifc:
+        names["ifc"] = IFC_NAME
+        crs = crs_for(source, explicit=crs)
     with staging(out) as stage:
         t0 = time.perf_counter()
         fused_windows = [fw.window for fw in fused]
@@ -625,6 +632,11 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
             for j in jobs:
                 shutil.copytree(cache_dir / j.key / "images", img / f"scan_{j.index}")
         timings["write_obj_images"] = round(time.perf_counter() - t0, 4)
+        if ifc:
+            t0 = time.perf_counter()
+            write_ifc(stage / names["ifc"], fused_windows, crs=crs, name=source.name,
+                      seen_from={fw.window.id: fw.seen_from for fw in fused})
+            timings["write_ifc"] = round(time.perf_counter() - t0, 4)
         t0 = time.perf_counter()
         # Each scan's labelled part is made on a worker (read, label, encode) and written
         # in place into files whose headers are written here: nothing is copied twice.
@@ -685,9 +697,7 @@ def write_project(jobs: Sequence[ScanJob], results: dict[int, dict[str, Any]], o
         # (last, so that it holds the other outputs' times)
         (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         move_into(stage, out, names.values())
-        for stale in (f"{stem}_clean.las",) if not clean else ():
-            if (out / stale).is_file():
-                (out / stale).unlink()
+        remove_stale(out, stem=stem, clean=clean, ifc=ifc)
     return {role: out / name for role, name in names.items()}, doc, fused
 
 

@@ -118,6 +118,7 @@ outputs in --out:
   <stem>_glass.ply      the same as PLY
   images/*.png          the method's images (variance, clahe, edges, contours)
   <stem>_clean.las      with --clean: the labelled cloud without the ghost points
+  windows.ifc           with --ifc: the windows as an IFC4 model (glasscore[ifc])
   An existing non-empty --out is refused unless --overwrite; a failed run leaves none.
 
 exit status:
@@ -188,6 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--clean", action="store_true",
                    help="also write <stem>_clean.las without the ghost points behind glass "
                         "and mirrors (physics preset)")
+    d.add_argument("--ifc", action="store_true",
+                   help="also write windows.ifc, the windows as an IFC4 model (needs "
+                        "IfcOpenShell: pip install 'glasscore[ifc]')")
+    d.add_argument("--crs", metavar="EPSG:NNNN",
+                   help="with --ifc: the projected coordinate system the scan's coordinates "
+                        "are in, for the IFC's georeference (default: the one a LAS/LAZ "
+                        "header names; without either, the IFC keeps the coordinates "
+                        "without a map conversion)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
     d.set_defaults(func=_run_detect)
 
@@ -210,6 +219,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _run_detect(args: argparse.Namespace) -> int:
     t_all = time.perf_counter()
+    if args.crs is not None and not args.ifc:
+        raise ParameterError(f"--crs {args.crs} georeferences windows.ifc, which only --ifc "
+                             "writes: add --ifc, or leave out --crs")
+    if args.ifc:
+        from glasscore.io.ifc import parse_crs, require_ifcopenshell
+
+        require_ifcopenshell()  # (before any work: the extra is optional)
+        if args.crs is not None:
+            args.crs = parse_crs(args.crs)
     chosen = args.preset is not None
     if args.preset is None:
         args.preset = DEFAULT_PRESET
@@ -301,8 +319,8 @@ def _run_detect(args: argparse.Namespace) -> int:
         bar("write", 0.0)
         written_times = dict(before)
         written = write_outputs(result, scan, args.out, preset=args.preset, params=params,
-                                overwrite=True, clean=args.clean,
-                                extra_json={"scanner_info": ref.info},
+                                overwrite=True, clean=args.clean, ifc=args.ifc,
+                                crs=args.crs, extra_json={"scanner_info": ref.info},
                                 timings=written_times)
     finally:
         bar.close()
@@ -404,6 +422,7 @@ def _run_project(args: argparse.Namespace, params: Params, bar: ProgressBar, t_a
                 plan.jobs, results, args.out, source=args.scan,
                 display_source=str(args.scan), preset=args.preset, params=params,
                 cache_dir=cache, by=plan.by, overwrite=True, clean=args.clean,
+                ifc=args.ifc, crs=args.crs,
                 per_scan=args.labels == "per-scan", stations=plan.stations,
                 failures=failures, client=client, progress=bar)
         t_write = time.perf_counter() - t0

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from glasscore.checks import as_position
 from glasscore.errors import OutputError, ScannerPositionError
 from glasscore.io import Scan, read_sidecar_scanner, write_labelled_las, write_ply
+from glasscore.io.ifc import IFC_NAME, crs_for, require_ifcopenshell, write_ifc
 from glasscore.params import Params, to_dict
 from glasscore.result import DetectionResult, Window
 
@@ -121,7 +122,7 @@ def windows_obj(windows: list[Window], /) -> str:
 
 def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLike[str], /, *,
                   preset: str, params: Params, overwrite: bool = False,
-                  clean: bool = False,
+                  clean: bool = False, ifc: bool = False, crs: str | None = None,
                   extra_json: dict[str, Any] | None = None,
                   timings: dict[str, float] | None = None) -> dict[str, Path]:
     """Write ``windows.json``, ``<stem>_glass.las``, ``<stem>_glass.ply``, ``windows.obj``
@@ -131,24 +132,32 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
     found to be ghosts (mirror images of the room behind glass or a mirror; thesis §6.3,
     §7.2). Needs a result of the ``physics`` preset.
 
+    With ``ifc``, also ``windows.ifc`` (:mod:`glasscore.io.ifc`; needs the extra
+    ``glasscore[ifc]``), georeferenced in ``crs`` (e.g. ``"EPSG:28992"``; None: the
+    system a LAS/LAZ input's header names, if any).
+
     ``timings`` (seconds by stage) are the stages before the detection (``load``, the
     position's ``position_check`` or ``position_estimate``): ``windows.json``'s
     ``timings_s`` lists them, the detection's stages, then the writing of each output
-    (``write_las``, ``write_ply``, ``write_obj``, ``write_clean``, ``write_images``),
+    (``write_las``, ``write_ply``, ``write_obj``, ``write_clean``, ``write_ifc``,
+    ``write_images``),
     which are also added to ``timings`` for the caller's summary.
 
     Returns
     -------
     dict of str to Path
         What was written, by role (``json``, ``las``, ``ply``, ``obj``, ``images``,
-        and ``clean`` when asked for).
+        and ``clean`` and ``ifc`` when asked for).
 
     Raises
     ------
     OutputError
-        If ``out_dir`` exists, is not empty and ``overwrite`` is false.
+        If ``out_dir`` exists, is not empty and ``overwrite`` is false, or ``ifc`` is
+        asked for without IfcOpenShell.
     """
     out = Path(out_dir)
+    if ifc:
+        require_ifcopenshell()
     check_out_dir(out, overwrite=overwrite)
     stem = scan.source.stem
     names = {"json": "windows.json", "las": f"{stem}_glass.las", "ply": f"{stem}_glass.ply",
@@ -159,6 +168,9 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
             f"{preset!r} does not: run with --preset physics or without --clean")
     if clean:
         names["clean"] = f"{stem}_clean.las"
+    if ifc:
+        names["ifc"] = IFC_NAME
+        crs = crs_for(scan.source, explicit=crs)
     doc = result.to_json(source=str(scan.source), preset=preset, params=to_dict(params))
     # One scan: seen from it alone (the keys a project of several scans fills; see
     # glasscore.building).
@@ -184,6 +196,10 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
         if clean and result.ghost is not None:
             with _timed(spent, "write_clean"):
                 write_labelled_las(stage / names["clean"], scan, labels, keep=~result.ghost)
+        if ifc:
+            with _timed(spent, "write_ifc"):
+                write_ifc(stage / names["ifc"], result.windows, crs=crs, name=scan.source.name,
+                          seen_from={w.id: [int(scan.scan_index)] for w in result.windows})
         img_dir = stage / names["images"]
         img_dir.mkdir()
         with _timed(spent, "write_images"):
@@ -193,14 +209,22 @@ def write_outputs(result: DetectionResult, scan: Scan, out_dir: str | os.PathLik
                             {**before, **result.timings_s, **spent}.items()}
         (stage / names["json"]).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         move_into(stage, out, names.values())
-        stale = out / f"{stem}_clean.las"
-        if not clean and stale.is_file():
-            # An earlier --clean run's cloud no longer matches the new windows.json.
-            log.info("removing %s of an earlier --clean run", stale.name)
-            stale.unlink()
+        remove_stale(out, stem=stem, clean=clean, ifc=ifc)
     if timings is not None:
         timings.update(spent)
     return {role: out / name for role, name in names.items()}
+
+
+def remove_stale(out: Path, /, *, stem: str, clean: bool, ifc: bool) -> None:
+    """Remove an earlier run's ``<stem>_clean.las`` (without ``clean``) and
+    ``windows.ifc`` (without ``ifc``) from ``out``: they no longer match the new
+    ``windows.json``."""
+    for name, kept, flag in ((f"{stem}_clean.las", clean, "--clean"),
+                             (IFC_NAME, ifc, "--ifc")):
+        stale = out / name
+        if not kept and stale.is_file():
+            log.info("removing %s of an earlier %s run", name, flag)
+            stale.unlink()
 
 
 @contextmanager

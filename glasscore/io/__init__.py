@@ -30,6 +30,10 @@ sidecar
     :func:`read_trajectory_file` (a mobile run's ``time,x,y,z``).
 atomic
     :func:`atomic_path` (write to a temporary name, then rename), :func:`write_at`.
+ifc
+    ``windows.ifc``: :func:`~glasscore.io.ifc.write_ifc`, the windows as an IFC4 model
+    (IfcOpenShell, the extra ``glasscore[ifc]``, imported only when one is written).
+    Not a scan format, so not registered, and not imported here.
 
 A new format is a module with a reader ``read_x(path) -> Scan`` and one
 :func:`~glasscore.io.registry.register` line below.
