@@ -319,24 +319,32 @@ class PhysicsParams:
     def calibrated_glass_wall_tls(cls) -> PhysicsParams:
         """The same glass, seen by a terrestrial laser scanner (preset ``real-glass-tls``).
 
-        Two settings differ, both the scanner's and not the glass's:
+        Only the range noise differs: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++
+        models it (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m =
+        0.005``), where the spinning lidar's is 3 cm. Its sensitivity is still the
+        short-range spinning lidar's (a 10 % target at 24.5 m), which indoors, where
+        nothing is far, changes little; :meth:`calibrated_glass_wall_survey` has a
+        survey scanner's. Use it with the ``tls`` pattern.
+        """
+        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005)
 
-        - the range noise: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++ models it
-          (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m = 0.005``),
-          where the spinning lidar's is 3 cm;
-        - the sensitivity: a survey TLS ranges natural targets of 20 % reflectivity to
-          280 m (RIEGL VZ-400 data sheet, long-range mode), which under the lidar
-          equation above is a 10 % target at 198 m (``280 / sqrt(2)``), where the
-          short-range spinning lidar reaches 24.5 m. With the spinning lidar's
-          sensitivity, a facade 8-11 m across the street returned nothing from the
-          faint pane glints and the inside behind the glass, and its windows came out
-          as holes; with the TLS's they hold points at about the wall's density, as the
-          real street-side TLS facades do (0.5-1.8 times the facade's points per m²).
+    @classmethod
+    def calibrated_glass_wall_survey(cls) -> PhysicsParams:
+        """The TLS preset with a survey scanner's sensitivity (preset
+        ``real-glass-survey``).
+
+        A survey TLS ranges natural targets of 20 % reflectivity to 280 m (RIEGL VZ-400
+        data sheet, long-range mode), which under the lidar equation above is a 10 %
+        target at 198 m (``280 / sqrt(2)``), where the short-range spinning lidar
+        reaches 24.5 m. With the short range, a facade 8-11 m across the street
+        returned nothing from the faint pane glints and the inside behind the glass,
+        and its windows came out as holes; with the survey range they hold points at
+        about the wall's density, as real street-side TLS facades do (0.5-1.8 times
+        the facade's points per m²).
 
         Use it with the ``tls`` pattern.
         """
-        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005,
-                       detection_range_m=198.0)
+        return replace(cls.calibrated_glass_wall_tls(), detection_range_m=198.0)
 
     @classmethod
     def calibrated_glass_wall_street(cls) -> PhysicsParams:
@@ -398,6 +406,7 @@ PHYSICS_PRESETS: dict[str, PhysicsParams] = {
     "legacy": PhysicsParams.legacy(),
     "real-glass-64": PhysicsParams.calibrated_glass_wall(),
     "real-glass-tls": PhysicsParams.calibrated_glass_wall_tls(),
+    "real-glass-survey": PhysicsParams.calibrated_glass_wall_survey(),
     "real-glass-os1": PhysicsParams.calibrated_glass_wall_street(),
 }
 

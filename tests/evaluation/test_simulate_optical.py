@@ -78,7 +78,8 @@ def test_legacy_las_keeps_return_fields_zero_optical_writes_them(tmp_path) -> No
 
 
 def test_presets_and_overrides() -> None:
-    assert set(PHYSICS_PRESETS) == {"legacy", "real-glass-64", "real-glass-tls", "real-glass-os1"}
+    assert set(PHYSICS_PRESETS) == {"legacy", "real-glass-64", "real-glass-tls",
+                                    "real-glass-survey", "real-glass-os1"}
     assert physics_preset("legacy") == PhysicsParams() == PhysicsParams.legacy()
     assert physics_preset("real-glass-64") == PhysicsParams.calibrated_glass_wall()
     assert physics_preset("real-glass-tls") == PhysicsParams.calibrated_glass_wall_tls()
@@ -362,27 +363,27 @@ def test_open_sky_over_the_scanner_simulates():
     assert np.all(scan.points[:, 2] < 0.5)  # the ground only: the sky returns nothing
 
 
-def test_tls_preset_is_the_same_glass_with_a_survey_scanners_noise_and_range():
+def test_tls_presets_are_the_same_glass_with_a_scanners_noise_and_range():
     from dataclasses import replace
 
     from glasscore.evaluation.simulate.physics import physics_preset
 
     ring, tls = physics_preset("real-glass-64"), physics_preset("real-glass-tls")
-    street = physics_preset("real-glass-os1")
+    survey, street = physics_preset("real-glass-survey"), physics_preset("real-glass-os1")
     assert tls.range_noise_base_m == 0.005 < ring.range_noise_base_m
-    assert tls.detection_range_m > street.detection_range_m > ring.detection_range_m
-    assert replace(tls, range_noise_base_m=ring.range_noise_base_m,
-                   detection_range_m=ring.detection_range_m) == ring
+    assert replace(tls, range_noise_base_m=ring.range_noise_base_m) == ring
+    assert survey.detection_range_m > street.detection_range_m > ring.detection_range_m
+    assert replace(survey, detection_range_m=tls.detection_range_m) == tls
     assert replace(street, detection_range_m=ring.detection_range_m) == ring
 
 
 @pytest.mark.parametrize(("preset", "pane_returns"), [
-    ("real-glass-64", False), ("real-glass-os1", True), ("real-glass-tls", True)])
+    ("real-glass-64", False), ("real-glass-tls", False), ("real-glass-os1", True),
+    ("real-glass-survey", True)])
 def test_a_pane_across_the_street_glints_back_to_a_street_or_survey_scanner(preset, pane_returns):
     # a window 11 m away (a facade across the street), seen near its normal: the faint
-    # glint (1.3 % apparent reflectivity) is below the short-range indoor lidar's
-    # threshold (10 % at 24.5 m) and above a street lidar's (40 m) and a survey
-    # scanner's (198 m)
+    # glint (1.3 % apparent reflectivity) is below the short-range lidar's threshold
+    # (10 % at 24.5 m) and above a street lidar's (40 m) and a survey scanner's (198 m)
     pane = Pane("window", (11.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), 3.0, 3.0)
     scene = Scene(name="street", scanner=(0.0, 0.0, 0.0), surfaces=(), panes=(pane,))
     phys = replace(physics_preset(preset), **QUIET)
