@@ -3,8 +3,7 @@
 ::
 
     glasscore-eval simulate LAYOUT --seed N --step DEG --out DIR
-                            [--physics real-glass-64|real-glass-tls|real-glass-survey|
-                                       real-glass-os1|legacy]
+                            [--physics real-glass-64|real-glass-tls|real-glass-os1|legacy]
                             [--pattern tls|ring64]
                             [--frames N] [--scene-file FILE.json] [--origin X Y Z]
                             [--rotation-deg A] [--name STEM] [--set physics_key=value ...]
@@ -15,10 +14,9 @@
 with ``--scene-file`` give no LAYOUT (or ``file``). ``--physics`` picks the model: the
 optical model calibrated to a measured glass wall (``real-glass-64``, the default, with
 the spinning lidar's 3 cm range noise; ``real-glass-tls``, the same glass with a
-terrestrial scanner's 5 mm; ``real-glass-survey``, that with a survey scanner's range;
-``real-glass-os1``, the spinning lidar with a street sensor's range) or the original
-one (``legacy``, what the library and the committed suite use when nothing is given);
-``--set`` changes single settings of it.
+terrestrial scanner's 5 mm and its range; ``real-glass-os1``, the spinning lidar with
+a street sensor's range) or the original one (``legacy``, what the library and the
+committed suite use when nothing is given); ``--set`` changes single settings of it.
 ``--pattern`` picks the scan pattern: a TLS grid (``tls``, ``--step`` degrees, default
 0.2) or a 64-ring spinning lidar (``ring64``, the Pandar QT64's rings, ``--step`` =
 azimuth step, default 0.6, and ``--frames`` revolutions). Bad input exits with status 2

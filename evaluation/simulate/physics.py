@@ -319,43 +319,35 @@ class PhysicsParams:
     def calibrated_glass_wall_tls(cls) -> PhysicsParams:
         """The same glass, seen by a terrestrial laser scanner (preset ``real-glass-tls``).
 
-        Only the range noise differs: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++
-        models it (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m =
-        0.005``), where the spinning lidar's is 3 cm. Its sensitivity is still the
-        short-range spinning lidar's (a 10 % target at 24.5 m), which indoors, where
-        nothing is far, changes little; :meth:`calibrated_glass_wall_survey` has a
-        survey scanner's. Use it with the ``tls`` pattern.
-        """
-        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005)
+        Two settings differ, both the scanner's and not the glass's:
 
-    @classmethod
-    def calibrated_glass_wall_survey(cls) -> PhysicsParams:
-        """The TLS preset with a survey scanner's sensitivity (preset
-        ``real-glass-survey``).
-
-        A survey TLS ranges natural targets of 20 % reflectivity to 280 m (RIEGL VZ-400
-        data sheet, long-range mode), which under the lidar equation above is a 10 %
-        target at 198 m (``280 / sqrt(2)``), where the short-range spinning lidar
-        reaches 24.5 m. With the short range, a facade 8-11 m across the street
-        returned nothing from the faint pane glints and the inside behind the glass,
-        and its windows came out as holes; with the survey range they hold points at
-        about the wall's density, as real street-side TLS facades do (0.5-1.8 times
-        the facade's points per m²).
+        - the range noise: 5 mm, the accuracy of a RIEGL VZ-400 as HELIOS++ models it
+          (3dgeo-heidelberg/helios, ``data/scanners_tls.xml``: ``accuracy_m = 0.005``),
+          where the spinning lidar's is 3 cm;
+        - the sensitivity: a survey TLS ranges natural targets of 20 % reflectivity to
+          280 m (RIEGL VZ-400 data sheet, long-range mode), which under the lidar
+          equation above is a 10 % target at 198 m (``280 / sqrt(2)``), where the
+          short-range spinning lidar reaches 24.5 m. With the short range, a facade
+          8-11 m across the street returned nothing from the faint pane glints and the
+          inside behind the glass, and its windows came out as holes; with the survey
+          range they hold points at about the wall's density, as real street-side TLS
+          facades do (0.5-1.8 times the facade's points per m²).
 
         Use it with the ``tls`` pattern.
         """
-        return replace(cls.calibrated_glass_wall_tls(), detection_range_m=198.0)
+        return replace(cls.calibrated_glass_wall(), range_noise_base_m=0.005,
+                       detection_range_m=198.0)
 
     @classmethod
     def calibrated_glass_wall_street(cls) -> PhysicsParams:
         """The same glass, seen by a street-class spinning lidar (preset
         ``real-glass-os1``): the 64-ring lidar's model with the sensitivity of an Ouster
         OS1, 40 m on a 10 % Lambertian target in 100 klx sunlight (Ouster OS1 data
-        sheet). Real street frames of Ouster sensors show why it matters: of the rays
-        into 55 hand-labelled street windows 9-19 m away, nearly every one returned
-        (the windows' returns per square degree match the sensor's beam grid), about
-        40 % of them from within 0.3 m of the pane's plane. The short-range sensor's
-        24.5 m leaves such windows empty.
+        sheet). Real street frames of Ouster sensors show why it matters: 55
+        hand-labelled street windows 9-19 m away returned as many points per area as
+        the wall around them (0.97-1.63 times, median per frame), 23-87 % of them within
+        0.3 m of the pane's plane (``glasscore-eval window-stats``). The short-range
+        sensor's 24.5 m leaves such windows empty.
         """
         return replace(cls.calibrated_glass_wall(), detection_range_m=40.0)
 
@@ -406,7 +398,6 @@ PHYSICS_PRESETS: dict[str, PhysicsParams] = {
     "legacy": PhysicsParams.legacy(),
     "real-glass-64": PhysicsParams.calibrated_glass_wall(),
     "real-glass-tls": PhysicsParams.calibrated_glass_wall_tls(),
-    "real-glass-survey": PhysicsParams.calibrated_glass_wall_survey(),
     "real-glass-os1": PhysicsParams.calibrated_glass_wall_street(),
 }
 

@@ -78,8 +78,7 @@ def test_legacy_las_keeps_return_fields_zero_optical_writes_them(tmp_path) -> No
 
 
 def test_presets_and_overrides() -> None:
-    assert set(PHYSICS_PRESETS) == {"legacy", "real-glass-64", "real-glass-tls",
-                                    "real-glass-survey", "real-glass-os1"}
+    assert set(PHYSICS_PRESETS) == {"legacy", "real-glass-64", "real-glass-tls", "real-glass-os1"}
     assert physics_preset("legacy") == PhysicsParams() == PhysicsParams.legacy()
     assert physics_preset("real-glass-64") == PhysicsParams.calibrated_glass_wall()
     assert physics_preset("real-glass-tls") == PhysicsParams.calibrated_glass_wall_tls()
@@ -369,17 +368,16 @@ def test_tls_presets_are_the_same_glass_with_a_scanners_noise_and_range():
     from glasscore.evaluation.simulate.physics import physics_preset
 
     ring, tls = physics_preset("real-glass-64"), physics_preset("real-glass-tls")
-    survey, street = physics_preset("real-glass-survey"), physics_preset("real-glass-os1")
+    street = physics_preset("real-glass-os1")
     assert tls.range_noise_base_m == 0.005 < ring.range_noise_base_m
-    assert replace(tls, range_noise_base_m=ring.range_noise_base_m) == ring
-    assert survey.detection_range_m > street.detection_range_m > ring.detection_range_m
-    assert replace(survey, detection_range_m=tls.detection_range_m) == tls
+    assert tls.detection_range_m > street.detection_range_m > ring.detection_range_m
+    assert replace(tls, range_noise_base_m=ring.range_noise_base_m,
+                   detection_range_m=ring.detection_range_m) == ring
     assert replace(street, detection_range_m=ring.detection_range_m) == ring
 
 
 @pytest.mark.parametrize(("preset", "pane_returns"), [
-    ("real-glass-64", False), ("real-glass-tls", False), ("real-glass-os1", True),
-    ("real-glass-survey", True)])
+    ("real-glass-64", False), ("real-glass-os1", True), ("real-glass-tls", True)])
 def test_a_pane_across_the_street_glints_back_to_a_street_or_survey_scanner(preset, pane_returns):
     # a window 11 m away (a facade across the street), seen near its normal: the faint
     # glint (1.3 % apparent reflectivity) is below the short-range lidar's threshold
