@@ -16,7 +16,8 @@ or deeper in an entrance. The method therefore looks at the wall's plane, not at
    the offsets of the points vote for planes (histograms, deterministic). A plane that
    lies within ``recess_max_m`` behind a stronger parallel one, with less support, is the
    glass of that wall's recesses, not a wall. Each wall's front (the side its points
-   were seen from) is the side the ground or floor lies on: a street, or a room.
+   were seen from) is the side away from its recesses where they are clear, else the
+   side the ground or floor lies on at the wall's foot: a street, or a room.
 2. **The wall's grid.** Every point near a wall is put in a cell of the wall plane
    (``cell_m``: twice the wall's own point spacing) with its depth behind the plane. A
    cell is *wall* where its wall-band points (within a few robust sigmas of the plane)
@@ -84,6 +85,11 @@ DIM_RATIO = 0.6
 #: shop floor seen through one door does not.
 GROUND_BIN_M = 0.5
 GROUND_MIN_ALONG = 0.3
+GROUND_NEAR_M = 1.0
+#: The recesses decide a wall's front first where the points within the recess depth
+#: on one side outnumber the other side's this many times over (and are this many).
+RECESS_CLEAR = 3.0
+RECESS_MIN_POINTS = 100
 DOOR_HEIGHT_M = 1.8
 #: A door reaches the ground: its box starts within this of the wall's lowest cells.
 GROUND_M = 0.3
@@ -99,6 +105,10 @@ FRONT_M = 1.0
 #: as dense as the wall. A framed region with points in fewer of its cells than this is
 #: missing data (a cut-out, a shadow, a gap between scans), not a window.
 MIN_SEEN = 0.2
+#: ... and a band of a region's rows this high or higher with points in fewer of its
+#: cells than that is left out of it (a cut-out sign between a shop window and the
+#: wall above it).
+EMPTY_BAND_M = 0.3
 #: Frame members (mullions, transoms): cells standing this far in front of the pane's
 #: median surface, holding this many times its median points, or this much less dim; a
 #: line across a box is a frame where this share of its cells are.
@@ -252,19 +262,35 @@ def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[
                 recess_max: float) -> float:
     """+1 where the wall's front (the side it was seen from) is along ``n``, else -1.
 
-    The ground or floor lies in front: a street, a sidewalk, a room's floor, running
-    along the wall. Ground that covers only a little of the wall's length decides
-    nothing: a shop floor seen through one door of a facade cut out of its street lies
-    *behind* it (86 such points turned a real facade inside out). There, or where the
-    ground is on both sides about equally or there is none, the recesses tell: a
-    facade's windows and doors are surfaces a little *behind* it, and what stands a
-    little in front (sills, signs) is far less."""
+    A facade's windows and doors are surfaces a little *behind* it (glass, frames, the
+    inside), and what stands a little in front (sills, signs) is far less: where the
+    points within the recess depth on one side outnumber the other side's
+    ``RECESS_CLEAR`` times over, that decides. Otherwise the ground or floor at the
+    wall's foot (within ``GROUND_NEAR_M``) lies in front: a street, a sidewalk, a room's
+    floor, running along the wall. Only the foot counts because a floor behind the wall
+    is seen through its openings too: a street of shops cut out of its street showed
+    its shop floors through display windows and doors all along it, but right behind
+    the wall only through the doors (the wall and the sills hide the rest). Ground
+    that covers only a little of the wall's length decides nothing (a shop floor seen
+    through one door: 86 such points turned a real facade inside out). Where neither is
+    clear, the recesses' and the ground's weaker votes decide."""
     u0, u1 = u_range
+    within = (u >= u0) & (u <= u1)
+    near = within & (np.abs(side) > tol) & (np.abs(side) <= recess_max)
+    ahead = int(np.count_nonzero(near & (side > 0)))
+    behind = int(np.count_nonzero(near & (side < 0)))
+    if (max(ahead, behind) >= RECESS_CLEAR * max(min(ahead, behind), 1)
+            and max(ahead, behind) >= RECESS_MIN_POINTS):
+        return 1.0 if behind > ahead else -1.0  # the recesses are behind
     votes = 0.0
     if len(ground_pts):
         gu = ground_pts @ t
         inside = (gu >= u0) & (gu <= u1)
         g, gu = ground_pts[inside] @ n - c, gu[inside]
+        # only the ground at the wall's foot: a floor behind a facade is hidden there by
+        # the wall and the sills, and shows only through its doors
+        foot = np.abs(g) <= GROUND_NEAR_M
+        g, gu = g[foot], gu[foot]
         front, back = int(np.count_nonzero(g > 0)), int(np.count_nonzero(g < 0))
         more = g > 0 if front >= back else g < 0
         n_bins = max(int(np.ceil((u1 - u0) / GROUND_BIN_M)), 1)
@@ -274,10 +300,6 @@ def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[
                 and along >= GROUND_MIN_ALONG):
             return 1.0 if front >= back else -1.0
         votes = float(front - back) * min(along / GROUND_MIN_ALONG, 1.0)
-    within = (u >= u0) & (u <= u1)
-    near = within & (np.abs(side) > tol) & (np.abs(side) <= recess_max)
-    ahead = int(np.count_nonzero(near & (side > 0)))
-    behind = int(np.count_nonzero(near & (side < 0)))
     if max(ahead, behind) >= 1.5 * max(min(ahead, behind), 1):
         return 1.0 if behind > ahead else -1.0  # the recesses are behind
     return 1.0 if votes >= 0 else -1.0
@@ -469,6 +491,19 @@ def _split_columns(comp: NDArray[np.bool_], frame_col: NDArray[np.bool_],
     return out
 
 
+def _seen(grid: _Grid, recess_max: float) -> NDArray[np.bool_]:
+    """Cells something was seen in that a window or a door would hold: a surface in the
+    wall's recess (glass, frames, a blind), or, up to a door's height above the ground,
+    anything (an open door shows the inside). Points far behind the wall higher up are
+    not enough: without a position, the inside seen through a shop window below projects
+    onto the wall above it (the shop's ceiling behind a cut-out sign)."""
+    surf = grid.surface
+    fin = np.isfinite(surf)
+    rows = np.arange(grid.shape[0])[:, None]
+    door_zone = (rows - grid.ground_row) * grid.cell < DOOR_HEIGHT_M + GROUND_M
+    return fin & ((surf <= recess_max) | door_zone)
+
+
 def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
     nz, nu = grid.shape
     gap = ~grid.is_wall
@@ -483,6 +518,8 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
     min_w = max(2, int(np.ceil(p.min_width_m / grid.cell)))
     min_h = max(2, int(np.ceil(p.min_height_m / grid.cell)))
     ground_rows = grid.ground_row + int(np.ceil(GROUND_M / grid.cell))
+    empty_rows = max(2, int(np.ceil(EMPTY_BAND_M / grid.cell)))
+    seen_all = _seen(grid, p.recess_max_m)
     for k, sl in enumerate(objects, start=1):
         if sl is None:
             continue
@@ -493,6 +530,7 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
         if comp.shape[1] < min_w or comp.shape[0] < min_h:
             continue
         surf = grid.surface[sl]
+        seen_cells = seen_all[sl]
         # frame columns: where the region's surface comes forward to the wall band in
         # most of its cells (a mullion or a pier in the recess)
         fwd = comp & np.isfinite(surf) & (surf <= 2.0 * grid.wall.tol_m)
@@ -502,7 +540,12 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
             rows_present = sub.any(axis=1)
             frame_row = ((fwd[:, a:b + 1].sum(axis=1) >= 0.6 * np.maximum(sub.sum(axis=1), 1))
                          & rows_present)
-            for ra, rb in _runs(rows_present & ~frame_row):
+            # a band of rows nothing was seen in (a cut-out sign above a shop window)
+            # is missing data: it is left out, and the window ends at it
+            seen = (sub & seen_cells[:, a:b + 1]).sum(axis=1)
+            empty = rows_present & (seen < MIN_SEEN * np.maximum(sub.sum(axis=1), 1))
+            empty = ndimage.binary_opening(empty, structure=np.ones(empty_rows, dtype=bool))
+            for ra, rb in _runs(rows_present & ~frame_row & ~empty):
                 piece = sub[ra:rb + 1]
                 if piece.shape[0] < min_h or piece.shape[1] < min_w:
                     continue
@@ -724,7 +767,8 @@ def _judge(g: _Grid, b: _Box, p: FacadeParams
     recess_share = float(recess.mean())
     shadow = float(((g.n_front[sl] > 0) & ~recess).mean())
     feats["shadow_share"] = shadow
-    seen = float(has.mean())
+    seen = float(_seen(g, p.recess_max_m)[sl].mean())
+    feats["seen_share"] = seen
     if seen < MIN_SEEN:
         why = (f"something in front ({shadow:.0%}): its shadow" if shadow > 0.3 else
                "missing data (a cut-out, an occlusion or a gap between scans), "

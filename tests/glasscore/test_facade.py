@@ -117,8 +117,7 @@ def test_the_empty_gap_behind_a_sign_is_a_shadow_not_a_window() -> None:
     inten = np.concatenate([inten, np.full(len(sign), 0.9)])
     res = detect(pts, scanner=None, params=get_preset("facade"), intensity=inten)
     assert len(res.windows) == 1
-    assert any("something in front" in c.reason or "hidden behind" in c.reason
-               for c in res.candidates if not c.accepted)
+    assert not any(_iou(w, (6.0, 7.5, 1.0, 2.6)) > 0.1 for w in res.windows)
 
 
 def test_an_empty_band_where_a_sign_was_cut_out_is_missing_data_not_a_window() -> None:
@@ -128,10 +127,20 @@ def test_an_empty_band_where_a_sign_was_cut_out_is_missing_data_not_a_window() -
     pts, inten = _facade(WINDOWS)
     band = (pts[:, 0] >= 3.0) & (pts[:, 0] <= 9.0) & (pts[:, 2] >= 3.0) & (pts[:, 2] <= 3.9)
     res = detect(pts[~band], scanner=None, params=get_preset("facade"), intensity=inten[~band])
-    assert not any(_iou(w, (3.0, 9.0, 3.0, 3.9)) > 0.3 for w in res.windows)
-    assert any("missing data" in c.reason for c in res.candidates if not c.accepted)
+    assert not any(_iou(w, (3.0, 9.0, 3.0, 3.9)) > 0.1 for w in res.windows)
+    assert len(res.windows) == len(WINDOWS)
     for box in WINDOWS:
         assert max(_iou(w, box) for w in res.windows) > 0.7
+
+
+def test_a_cut_out_band_right_above_a_window_does_not_grow_the_window() -> None:
+    # the sign above a shop window was cut out: the empty band joins the window's
+    # region, and the window must still end at its own top
+    pts, inten = _facade(WINDOWS)
+    band = (pts[:, 0] >= 0.5) & (pts[:, 0] <= 3.0) & (pts[:, 2] > 2.6) & (pts[:, 2] <= 3.4)
+    res = detect(pts[~band], scanner=None, params=get_preset("facade"), intensity=inten[~band])
+    assert max(_iou(w, WINDOWS[0]) for w in res.windows) > 0.7
+    assert not any(_iou(w, (0.5, 3.0, 2.6, 3.4)) > 0.1 for w in res.windows)
 
 
 def test_a_bowed_wall_and_near_flush_bright_glass() -> None:
@@ -288,3 +297,19 @@ def test_a_shop_floor_seen_through_a_door_does_not_turn_the_facade_inside_out(fl
                  params=get_preset("facade"))
     assert len(res.windows) >= 8  # the 8 upper windows, the display window and the door
     assert all(w.normal[1] < -0.99 for w in res.windows)  # towards the street (-y)
+
+
+def test_shop_floors_seen_all_along_a_street_do_not_turn_it_inside_out():
+    """A street of shops cut out of its street shows its shop floors through display
+    windows and doors all along it: ground behind the facade over most of its length.
+    The recesses, clearly behind, decide (a simulated street's did: 11,690 points
+    within the recess depth behind the facade against 3,168 in front)."""
+    pts = _facade_cut_out_of_its_street(0)
+    rng = np.random.default_rng(5)
+    floors = np.column_stack([rng.uniform(85000.5, 85015.5, 6000),
+                              445000.0 + rng.uniform(0.4, 6.0, 6000),
+                              np.full(6000, 10.0) + rng.normal(0, 0.003, 6000)])
+    res = detect(np.vstack([pts, floors]), scanner=None, params=get_preset("facade"))
+    assert len(res.windows) >= 8
+    assert all(w.normal[1] < -0.99 for w in res.windows)
+
