@@ -8,6 +8,7 @@ Subcommands::
     glasscore-eval suite --suite evaluation/suites/realistic.json --out REPORT_DIR
     glasscore-eval sweep SCENES_DIR --param canny.high --values 10,20,30,40 [--preset thesis]
                          --out REPORT_DIR
+    glasscore-eval window-stats SCAN --truth DIR [--scanner X Y Z]
     glasscore-eval simulate ...      (when the simulator is installed)
 
 Bad input exits with status 2 and one line ``error: ...`` on stderr, no traceback.
@@ -113,6 +114,18 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--no-plots", action="store_true")
 
 
+def _add_window_stats(sub: Any) -> None:
+    p = sub.add_parser("window-stats", help="what a scan shows in its labelled windows",
+                       description="For every truth region of a scan: its returns per area "
+                       "against the wall around it, where along the rays they lie (at the "
+                       "pane, in front, behind), and how dim and how deep the returns at "
+                       "the pane are; a Markdown table on stdout.")
+    p.add_argument("scan", type=Path, metavar="SCAN")
+    p.add_argument("--truth", type=Path, required=True, metavar="DIR")
+    p.add_argument("--scanner", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="where the rays came from (default: the file's own position)")
+
+
 def _add_stress(sub: Any) -> None:
     from glasscore.evaluation.simulate.stress import STRESSES
 
@@ -144,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_suite(sub)
     _add_sweep(sub)
     _add_stress(sub)
+    _add_window_stats(sub)
     _simulate_module().add_simulate_parser(sub)
     return parser
 
@@ -171,6 +185,23 @@ def _read_scene_points(path: Path) -> tuple[Any, Any]:
     from glasscore.io import read_sidecar_scanner
 
     return read_cloud_points(path), read_sidecar_scanner(path)
+
+
+def _cmd_window_stats(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import glasscore
+    from glasscore.evaluation.truth import TruthError, load_truth
+    from glasscore.evaluation.window_stats import markdown, window_stats
+
+    if not args.truth.is_dir():
+        raise TruthError(f"--truth {args.truth}: folder does not exist")
+    scan = glasscore.read_scan(args.scan)
+    origin = np.asarray(glasscore.resolve_scanner(scan, explicit=args.scanner),
+                        dtype=np.float64)
+    truth = load_truth(args.truth, scan.points, scanner=origin, default_scene=args.scan.stem)
+    sys.stdout.write(markdown(window_stats(scan.points, scan.intensity, origin, truth)))
+    return 0
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
@@ -276,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     commands: dict[str, Callable[[argparse.Namespace], int]] = {
-        "score": _cmd_score, "suite": _cmd_suite, "sweep": _cmd_sweep, "stress": _cmd_stress}
+        "score": _cmd_score, "suite": _cmd_suite, "sweep": _cmd_sweep, "stress": _cmd_stress,
+        "window-stats": _cmd_window_stats}
     try:
         if args.command == "simulate":
             sim = _simulate_module()
