@@ -152,12 +152,6 @@ def decide_kind(ev: Evidence, /, *, params: OpeningsParams) -> KindDecision:
         ghosts.update({k: v for k, v in strengths.items()
                        if v >= 1 and k == "reflections_above_chance"
                        and ev.reflection_density < MIRROR_DENSITY})
-    # A door-high opening whose dim matches come no more often than about a control
-    # plane may be a passage whose floor was not found where it is (a sofa or a bed
-    # standing in it): dim matches at the chance rate do not make it glass.
-    door_high = ev.top_above_floor_m - ev.floor_gap_m >= PASSAGE_MIN_TOP_M
-    if door_high and ev.n_dim < CHANCE_FACTOR * ev.chance_dim:
-        ghosts.pop("dim_reflections", None)
     if ghosts and not passage:
         return _capped(KindDecision("glass", _sureness(max(ghosts.values())), tuple(ghosts)),
                        ev)

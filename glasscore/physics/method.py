@@ -36,6 +36,7 @@ from glasscore.physics.openings import (
     wall_openings,
 )
 from glasscore.physics.rays import (
+    BEHIND,
     DIM_RETURN_RATIO,
     Classes,
     classify,
@@ -146,8 +147,15 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     # reflection test: the projection's per-bin sums less those of the behind-points.
     first_range, first_intensity = first_surface(points, scanner, proj, cl,
                                                   intensity=intensity, release=True)
-    # Floor and ceiling heights from every 16th point are as good as from all of them.
-    z_rel = points[::16, 2][proj.pixel[::16] >= 0] - scanner[2]
+    # Floor and ceiling heights from every 16th point are as good as from all of them,
+    # leaving out what lies behind a wall: a survey scanner sees the ground outside an
+    # upper floor's windows, and with it the apartment's floor came out 1.1 m too low,
+    # so that its passages, reaching the floor, stood a passage's height above it.
+    step = points[::16]
+    keep = (proj.pixel[::16] >= 0) & (cl.point_cls[::16] != BEHIND)
+    if np.count_nonzero(keep) < 100:
+        keep = proj.pixel[::16] >= 0
+    z_rel = step[keep, 2] - scanner[2]
     z_floor, z_ceil = np.percentile(z_rel, [0.5, 99.5])
 
     groups = pixel_set_indices(proj.pixel, [op.pixels for op in openings], n_pixels=npx,

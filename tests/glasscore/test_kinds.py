@@ -83,21 +83,6 @@ def test_furnished_passage_with_dim_matches_at_the_chance_rate_is_no_glass_door(
     assert d.confidence > NO_INTENSITY_MAX_CONFIDENCE
 
 
-def test_door_high_opening_off_the_floor_with_dim_matches_at_the_chance_rate_is_no_glass():
-    # A simulated apartment's passage seen by a survey scanner: its floor was found 0.37 m
-    # up (a bed beyond it), so the passage rule missed it, and its dim matches came no
-    # more often than about a control plane (518 against 481).
-    passage = _reflecting(0.284, 0.262, floor_gap_m=0.37, top_above_floor_m=2.4,
-                          has_intensity=True, ghost_ratio=1.0, n_dim=518, chance_dim=481)
-    assert decide_kind(passage, params=PARAMS).kind == "opening"
-    # the same matches in a window-high opening (a sill, 1.2 m tall) still make glass
-    window = dataclasses.replace(passage, floor_gap_m=1.0, top_above_floor_m=2.2)
-    assert decide_kind(window, params=PARAMS).kind == "glass"
-    # and dim matches twice the chance rate make a door-high one glass
-    door = dataclasses.replace(passage, n_dim=1000)
-    assert decide_kind(door, params=PARAMS).kind == "glass"
-
-
 def test_recessed_pane_needs_something_behind_it():
     window = _evidence(n_recessed=80)
     assert decide_kind(window, params=PARAMS).basis[0] == "recessed_pane"
