@@ -174,6 +174,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     area_per = r2 * np.asarray(solid_angle, dtype=np.float64) * (n_total / max(len(pts), 1))
     nrm = np.asarray(normals, dtype=np.float64)
     vertical_surface = np.abs(nrm[:, 2]) < 0.3
+    has_normal = np.any(nrm != 0.0, axis=1)
     z_lo, z_hi = np.percentile(pts[:, 2], [1, 99])
     alive = vertical_surface.copy()
     pairs = _PairPool(np.flatnonzero(vertical_surface), rng)
@@ -235,8 +236,17 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         inl = idx[near & (np.abs(nrm[idx, :2] @ n2) > 0.85)]
         if abs(c) <= MIN_WALL_DISTANCE_M:
             continue
+        # The wall's area counts its facing points and, beside them, the points on its
+        # plane that got no normal at all: on a ring lidar's coarse grid most bins of a
+        # cluttered room lie across a depth jump from a neighbour, and a real 64-ring
+        # office frame gave normals to 37 % of its points, so its walls' facing points
+        # held 1.4-1.5 m² of walls 2.6-3.4 m² large. A point whose normal disagrees
+        # (a floor, a table's edge) still counts nothing.
+        unknown = idx[near & ~has_normal[idx]]
         area = float(area_per[inl].sum())
-        if area < params.min_wall_area_m2:
+        if area < HOPELESS_SHARE * params.min_wall_area_m2:
+            continue
+        if area + float(area_per[unknown].sum()) < params.min_wall_area_m2:
             continue
         # The plane itself: refitted until its own inliers give it back, so that it no
         # longer depends on which hypothesis won the round (which points the round's

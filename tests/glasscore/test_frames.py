@@ -258,3 +258,29 @@ def test_a_strip_share_does_not_jump_when_its_edge_sits_on_a_pixel_boundary():
     shares = [box_classes(WALL, proj, occluded_left, (u_b + d, u_b + 0.1 + d, 0.0, 1.0))[0]
               for d in (-1e-4, 0.0, 1e-4)]
     assert max(shares) - min(shares) < 0.05
+
+
+@pytest.mark.parametrize(("others", "found"), [("none", True), ("floor", False)])
+def test_a_wall_whose_points_mostly_got_no_normal_is_still_a_wall(others, found):
+    """A 64-ring lidar's coarse grid in a cluttered room: most bins lie across a depth
+    jump from a neighbour and get no normal (a real office frame: 63 % of its points).
+    A 3 x 2 m wall 4 m away whose facing points alone hold 0.9 m² is still a wall; the
+    same points with a normal that disagrees (a floor's) make none."""
+    from glasscore.params import OpeningsParams
+    from glasscore.physics.walls import find_walls
+
+    rng = np.random.default_rng(4)
+    n = 6000
+    pts = np.column_stack([rng.uniform(-1.5, 1.5, n), np.full(n, 4.0) + rng.normal(0, 0.005, n),
+                           rng.uniform(-1.0, 1.0, n)])
+    normals = np.zeros((n, 3))
+    facing = rng.random(n) < 0.3
+    normals[facing] = [0.0, -1.0, 0.0]
+    if others == "floor":
+        normals[~facing] = [0.0, 0.0, 1.0]
+    # each return stands for an equal share of the wall's 6 m²
+    solid = np.full(n, 6.0 / n / 16.0)
+    walls = find_walls(pts, normals, params=OpeningsParams(), solid_angle=solid, n_total=n)
+    assert (len(walls) == 1) == found
+    if found:
+        assert walls[0].c == pytest.approx(-4.0, abs=0.02)
