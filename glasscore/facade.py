@@ -134,6 +134,9 @@ class FacadeWall:
     z_range: tuple[float, float]
     tol_m: float
     support: int
+    #: How clearly the recesses tell the front: the points within the recess depth
+    #: behind the wall over those in front (0 where the recesses did not decide).
+    front_clarity: float = 0.0
 
 
 @dataclass
@@ -244,14 +247,15 @@ def find_facade_walls(points: NDArray[np.float64], p: FacadeParams, /
             z0, z1 = np.percentile(z, [0.5, 99.5])
             if u1 - u0 < p.min_wall_extent_m or z1 - z0 < p.min_wall_extent_m:
                 continue
-            sign = _front_sign(pts, d_all - c, pts @ t, (u0, u1), ground_pts, n, t, c, tol,
-                               p.recess_max_m)
+            sign, clarity = _front_sign(pts, d_all - c, pts @ t, (u0, u1), ground_pts, n, t,
+                                        c, tol, p.recess_max_m)
             nn = sign * n
             walls.append(FacadeWall(normal=nn, c=sign * c, u_axis=np.cross([0.0, 0.0, 1.0], nn),
                                     u_range=(float(u0), float(u1)) if sign > 0 else
                                     (float(-u1), float(-u0)),
                                     z_range=(float(z0), float(z1)), tol_m=tol,
-                                    support=int(np.count_nonzero(inl))))
+                                    support=int(np.count_nonzero(inl)),
+                                    front_clarity=clarity))
     walls.sort(key=lambda w: -w.support)
     return _drop_recess_layers(walls, p)[:p.max_planes]
 
@@ -259,8 +263,9 @@ def find_facade_walls(points: NDArray[np.float64], p: FacadeParams, /
 def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[np.float64],
                 u_range: tuple[float, float], ground_pts: NDArray[np.float64],
                 n: NDArray[np.float64], t: NDArray[np.float64], c: float, tol: float,
-                recess_max: float) -> float:
-    """+1 where the wall's front (the side it was seen from) is along ``n``, else -1.
+                recess_max: float) -> tuple[float, float]:
+    """+1 where the wall's front (the side it was seen from) is along ``n``, else -1, and
+    how clearly the recesses said so (0 where they did not decide).
 
     A facade's windows and doors are surfaces a little *behind* it (glass, frames, the
     inside), and what stands a little in front (sills, signs) is far less: where the
@@ -279,9 +284,10 @@ def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[
     near = within & (np.abs(side) > tol) & (np.abs(side) <= recess_max)
     ahead = int(np.count_nonzero(near & (side > 0)))
     behind = int(np.count_nonzero(near & (side < 0)))
-    if (max(ahead, behind) >= RECESS_CLEAR * max(min(ahead, behind), 1)
-            and max(ahead, behind) >= RECESS_MIN_POINTS):
-        return 1.0 if behind > ahead else -1.0  # the recesses are behind
+    ratio = max(ahead, behind) / max(min(ahead, behind), 1)
+    recess_sign = 1.0 if behind > ahead else -1.0  # the recesses are behind
+    if ratio >= RECESS_CLEAR and max(ahead, behind) >= RECESS_MIN_POINTS:
+        return recess_sign, ratio
     votes = 0.0
     if len(ground_pts):
         gu = ground_pts @ t
@@ -298,11 +304,11 @@ def _front_sign(pts: NDArray[np.float64], side: NDArray[np.float64], u: NDArray[
                                       0, n_bins - 1))) / n_bins
         if (max(front, back) >= 2 * max(min(front, back), 1)
                 and along >= GROUND_MIN_ALONG):
-            return 1.0 if front >= back else -1.0
+            return (1.0 if front >= back else -1.0), 0.0
         votes = float(front - back) * min(along / GROUND_MIN_ALONG, 1.0)
-    if max(ahead, behind) >= 1.5 * max(min(ahead, behind), 1):
-        return 1.0 if behind > ahead else -1.0  # the recesses are behind
-    return 1.0 if votes >= 0 else -1.0
+    if ratio >= 1.5:
+        return recess_sign, ratio
+    return (1.0 if votes >= 0 else -1.0), 0.0
 
 
 def _drop_recess_layers(walls: list[FacadeWall], p: FacadeParams) -> list[FacadeWall]:
@@ -311,7 +317,7 @@ def _drop_recess_layers(walls: list[FacadeWall], p: FacadeParams) -> list[Facade
     kept: list[FacadeWall] = []
     for w in walls:
         layer = False
-        for s in kept:
+        for i, s in enumerate(kept):
             if abs(float(w.normal @ s.normal)) < np.cos(np.radians(5)):
                 continue
             # depth of w behind s (positive: behind s's front)
@@ -321,10 +327,22 @@ def _drop_recess_layers(walls: list[FacadeWall], p: FacadeParams) -> list[Facade
                 break
             if abs(depth) < 2 * s.tol_m:  # the same plane found twice
                 layer = True
+                # a noisy facade can give two planes a few centimetres apart; the one
+                # whose recesses tell its front more clearly decides it for both
+                opposed = float(w.normal @ s.normal) < 0
+                if (opposed and w.front_clarity >= RECESS_CLEAR
+                        and w.front_clarity > s.front_clarity):
+                    kept[i] = _flipped(s, w.front_clarity)
                 break
         if not layer:
             kept.append(w)
     return kept
+
+
+def _flipped(w: FacadeWall, clarity: float) -> FacadeWall:
+    """The same plane with its front on the other side."""
+    return replace(w, normal=-w.normal, c=-w.c, u_axis=-w.u_axis,
+                   u_range=(-w.u_range[1], -w.u_range[0]), front_clarity=clarity)
 
 
 def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | None,

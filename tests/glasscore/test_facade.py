@@ -313,3 +313,26 @@ def test_shop_floors_seen_all_along_a_street_do_not_turn_it_inside_out():
     assert len(res.windows) >= 8
     assert all(w.normal[1] < -0.99 for w in res.windows)
 
+
+
+def test_of_one_facade_found_twice_the_plane_whose_recesses_are_clearer_sets_the_front():
+    """A ring lidar's 3 cm noise gave one facade two planes 8 cm apart. The stronger one
+    had recesses on both sides about equally and took the wrong front; the other's
+    recesses were 17 times clearer."""
+    from dataclasses import replace as _replace
+
+    from glasscore.facade import FacadeWall, _drop_recess_layers
+
+    strong = FacadeWall(normal=np.array([0.0, 1.0, 0.0]), c=0.03,
+                        u_axis=np.array([-1.0, 0.0, 0.0]), u_range=(-20.0, 35.0),
+                        z_range=(0.0, 9.0), tol_m=0.05, support=40000, front_clarity=1.2)
+    weak = FacadeWall(normal=np.array([0.0, -1.0, 0.0]), c=0.05,
+                      u_axis=np.array([1.0, 0.0, 0.0]), u_range=(-16.0, 41.0),
+                      z_range=(0.0, 9.0), tol_m=0.05, support=30000, front_clarity=16.8)
+    (kept,) = _drop_recess_layers([strong, weak], get_preset("facade").facade)
+    assert kept.normal[1] == -1.0 and kept.c == pytest.approx(-0.03)
+    assert kept.u_range == (-35.0, 20.0) and kept.support == 40000
+    # a duplicate whose recesses are no clearer leaves the front alone
+    (kept,) = _drop_recess_layers([strong, _replace(weak, front_clarity=1.1)],
+                                  get_preset("facade").facade)
+    assert kept.normal[1] == 1.0
