@@ -128,6 +128,25 @@ exit status:
 """
 
 
+IFC_ADD_EPILOG = """\
+matching:
+  a window lies in a wall (IfcWall, IfcWallStandardCase, IfcCurtainWall) when its normal
+  is within 25 deg of the wall's dominant face, its centre within the wall's half
+  thickness + 0.3 m of the wall's middle and inside the wall's length and height. An
+  IfcWindow, IfcDoor, IfcOpeningElement or IfcCovering already there (centre within
+  0.3 m in the pane's plane and 0.5 m across it, width and height each within
+  max(0.2 m, 25 %)) is the same window: it is not added again.
+
+coordinates:
+  windows.json's coordinates are taken as the map coordinates of the model's
+  IfcMapConversion, else as the model's world coordinates (metres either way); the
+  model's length unit is read from the model.
+
+exit status:
+  0 done; 2 bad input (one 'error:' line); 70 a bug in glasscore.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="glasscore", description="Find glass windows in laser scans.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
@@ -206,6 +225,24 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--all", action="store_true",
                     help="also the settings that the preset's method does not use")
     ps.set_defaults(func=_run_presets)
+
+    ifc = sub.add_parser("ifc", help="work with IFC models (add the windows to a model)",
+                         description="Work with IFC building models.")
+    ifc_sub = ifc.add_subparsers(dest="ifc_command", required=True, parser_class=_Parser)
+    add = ifc_sub.add_parser(
+        "add", help="add the detected windows to an existing IFC model",
+        description="Add the windows of a 'glasscore detect' output folder to an existing "
+                    "IFC4 model: each in the wall that holds it (an IfcOpeningElement "
+                    "voiding the wall, an IfcWindow filling it), windows the model already "
+                    "has left as they are. The input model is never changed.",
+        epilog=IFC_ADD_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add.add_argument("model", type=Path, metavar="MODEL.ifc", help="the IFC model (IFC4)")
+    add.add_argument("detections", type=Path, metavar="OUT_DIR",
+                     help="the folder 'glasscore detect --out' wrote (its windows.json)")
+    add.add_argument("--out", type=Path, required=True, metavar="FILE.ifc",
+                     help="the model with the windows (not the input)")
+    add.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    add.set_defaults(func=_run_ifc_add)
 
     for ep in entry_points(group="glasscore.commands"):
         try:
@@ -521,6 +558,39 @@ def _seconds(timings: dict[str, float], /) -> str:
         parts = ", ".join(f"{k} {v:.2f}" for k, v in writes.items())
         stages.append(f"write {sum(writes.values()):.2f} ({parts})")
     return ", ".join(stages)
+
+
+def _run_ifc_add(args: argparse.Namespace) -> int:
+    from glasscore.io.ifc import require_ifcopenshell
+
+    require_ifcopenshell()
+    from glasscore.io.ifc_add import add_to_model
+
+    report = add_to_model(args.model, args.detections, args.out, overwrite=args.overwrite)
+    lines = [f"glasscore ifc add: {args.model} + {args.detections / 'windows.json'}"]
+    lines.append("  coordinates  " + ("the model's map conversion (IfcMapConversion)"
+                                      if report.georeferenced else
+                                      "no map conversion: windows.json's are the model's "
+                                      "world coordinates"))
+    for wid, cls, wall in report.added:
+        lines.append(f"    #{wid:<3} added   {cls}" + (f" in {wall}" if wall else
+                                                       " (in no wall)"))
+    for wid, what in report.existing:
+        lines.append(f"    #{wid:<3} already {what}")
+    n = len(report.added)
+    if n == 0:
+        lines.append(f"  nothing added: all {len(report.existing)} windows are in the model "
+                     "already" if report.existing else "  nothing added: windows.json "
+                     "holds no windows")
+    else:
+        lines.append(f"  added {n} windows, {len(report.existing)} already in the model")
+    lines.append(f"  written to   {args.out}")
+    sys.stdout.write("\n".join(lines) + "\n")
+    if report.free:
+        log.warning("%d of the added windows lie in no wall of the model (ids %s): added "
+                    "to the storey on their own", len(report.free),
+                    ", ".join(map(str, report.free)))
+    return 0
 
 
 def _run_presets(args: argparse.Namespace) -> int:

@@ -268,7 +268,7 @@ def windows_ifc(windows: Sequence[Window], /, *, seen_from: Mapping[int, Sequenc
             f, context=body, profile=profile, depth=PANE_THICKNESS_M, cardinal_point=5,
             placement_zx_axes=((0.0, 1.0, 0.0), (1.0, 0.0, 0.0)))
         api.geometry.assign_representation(f, product=element, representation=shape)
-        _detection_pset(f, element, w, seen_from=None if seen_from is None
+        detection_pset(f, element, w, seen_from=None if seen_from is None
                         else seen_from.get(w.id))
         if w.kind == "glass":
             qto = api.pset.add_qto(f, product=element, name="Qto_WindowBaseQuantities")
@@ -315,7 +315,7 @@ def _element(f: Any, w: Window, storey: Any, frame: NDArray[np.float64], *, widt
     return element
 
 
-def _detection_pset(f: Any, element: Any, w: Window, *,
+def detection_pset(f: Any, element: Any, w: Window, *,
                     seen_from: Sequence[int] | None) -> None:
     """``Glasscore_Detection`` on ``element``: the values ``windows.json`` holds."""
     import ifcopenshell.api.pset
