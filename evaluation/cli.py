@@ -2,7 +2,7 @@
 
 Subcommands::
 
-    glasscore-eval score SCENE --truth DIR --detections OUTDIR [--out REPORT_DIR]
+    glasscore-eval score SCENE --truth DIR|MODEL.ifc --detections OUTDIR [--out REPORT_DIR]
     glasscore-eval suite SCENES_DIR --preset thesis [--preset other ...] --out REPORT_DIR
     glasscore-eval suite --suite evaluation/suites/default.json [--scenes-dir DIR] --out REPORT_DIR
     glasscore-eval suite --suite evaluation/suites/realistic.json --out REPORT_DIR
@@ -60,8 +60,10 @@ def _add_score(sub: Any) -> None:
                        description="Score glasscore detections of one scan against a folder "
                        "of hand-cut truth clouds; prints a Markdown table.")
     p.add_argument("scene", type=Path, metavar="SCENE", help="the scan file the detection ran on")
-    p.add_argument("--truth", type=Path, required=True, metavar="DIR",
-                   help="folder of cut clouds, optionally with regions.json")
+    p.add_argument("--truth", type=Path, required=True, metavar="DIR|MODEL.ifc",
+                   help="folder of cut clouds, optionally with regions.json; or an IFC "
+                   "model, whose IfcWindows and IfcDoors are the truth (the report then "
+                   "lists the windows in the scan and not in the model, and the reverse)")
     p.add_argument("--detections", type=Path, required=True, metavar="OUTDIR",
                    help="the folder `glasscore detect --out` wrote")
     p.add_argument("--out", type=Path, metavar="REPORT_DIR",
@@ -205,11 +207,14 @@ def _cmd_window_stats(args: argparse.Namespace) -> int:
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
+    from glasscore.evaluation.ifc_truth import is_ifc_path
     from glasscore.evaluation.matching import load_detections, score_scene
     from glasscore.evaluation.report import markdown_table, scores_document, write_report
     from glasscore.evaluation.truth import TruthError, load_truth, scene_tree
 
     tol = _tolerance(args)
+    if is_ifc_path(args.truth):
+        return _score_against_model(args, tol)
     if not args.truth.is_dir():
         raise TruthError(f"--truth {args.truth}: folder does not exist")
     if not args.detections.is_dir():
@@ -230,6 +235,47 @@ def _cmd_score(args: argparse.Namespace) -> int:
     else:
         doc = scores_document([score], meta=meta)
     sys.stdout.write(markdown_table(doc))
+    return 0
+
+
+def _score_against_model(args: argparse.Namespace, tol: float) -> int:
+    """``score --truth MODEL.ifc``: the model's windows and doors are the truth; the scan
+    is not read (no point-level truth), only checked to exist."""
+    from dataclasses import replace
+
+    from glasscore.evaluation.ifc_truth import comparison_markdown, load_ifc_truth
+    from glasscore.evaluation.matching import load_detections, score_scene
+    from glasscore.evaluation.report import (
+        atomic_write_text,
+        markdown_table,
+        scores_document,
+        write_report,
+    )
+    from glasscore.io import read_sidecar_scanner
+
+    if not args.scene.is_file():
+        raise GlassError(f"scene scan {args.scene} does not exist; give the scan file the "
+                         "detection ran on")
+    if not args.detections.is_dir():
+        raise GlassError(f"--detections {args.detections}: folder does not exist")
+    # labels are per scan point; the model has no points to score them against
+    dets = replace(load_detections(args.detections), point_window_id=None)
+    scanner = dets.scanner if dets.scanner is not None else read_sidecar_scanner(args.scene)
+    model = load_ifc_truth(args.truth, scanner=scanner, scene=args.name,
+                           default_scene=args.scene.stem)
+    score = score_scene(model.truth, dets)
+    meta = {"source": str(args.scene), "detections": str(args.detections),
+            "truth": str(args.truth), "truth_kind": "ifc", "preset": dets.preset,
+            "matching": {"tolerance_m": tol}}
+    section = comparison_markdown(score, model)
+    if args.out is not None:
+        paths = write_report([score], args.out, detections={score.scene: dets}, meta=meta,
+                             plots=not args.no_plots)
+        doc = json.loads(paths["json"].read_text(encoding="utf-8"))
+        atomic_write_text(paths["markdown"], markdown_table(doc) + section)
+    else:
+        doc = scores_document([score], meta=meta)
+    sys.stdout.write(markdown_table(doc) + section)
     return 0
 
 

@@ -11,8 +11,8 @@ coordinates) builds shapes in, whatever the model's length unit.
   coordinate system: ``map = offset + scale * R(theta) * local`` (IFC's Helmert
   transformation, read by IfcOpenShell's
   ``util.geolocation.get_helmert_transformation_parameters``), with the map's unit (the
-  ``IfcProjectedCRS``'s ``MapUnit``, else the model's length unit) and the model's
-  length unit turned into metres.
+  ``IfcProjectedCRS``'s ``MapUnit``, else metres, the unit of projected coordinate
+  systems) and the model's length unit turned into metres.
 - Without one the input's coordinates are taken to be the model's world coordinates, in
   metres.
 
@@ -132,7 +132,7 @@ def model_frame(f: Any, /) -> ModelFrame:
     if params is None:
         return ModelFrame(to_model=np.eye(4), unit_m=unit_m, georeferenced=False)
     e, n, h, xaa, xao, scale, fx, fy, fz = (float(v) for v in params)
-    map_unit_m = unit_m
+    map_unit_m = 1.0  # without a MapUnit, the CRS's own: metres for projected systems
     for op in f.by_type("IfcMapConversion"):
         crs = op.TargetCRS
         if crs is not None and crs.is_a("IfcProjectedCRS") and crs.MapUnit is not None:

@@ -115,8 +115,9 @@ def test_the_window_lies_on_the_detected_corners(tmp_path: Path, millimetres: bo
         assert window.OverallWidth == pytest.approx(1000.0)
 
 
-def test_map_conversion_places_grid_coordinates(tmp_path: Path):
-    model = build_model(tmp_path / "model.ifc", offset=GRID)
+@pytest.mark.parametrize("millimetres", [False, True], ids=["metres", "millimetres"])
+def test_map_conversion_places_grid_coordinates(tmp_path: Path, millimetres: bool):
+    model = build_model(tmp_path / "model.ifc", offset=GRID, millimetres=millimetres)
     det = write_detections(tmp_path / "out", [window_entry(2, NEW, shift=GRID),
                                               window_entry(1, EXISTING, shift=GRID)])
     out = tmp_path / "o.ifc"
