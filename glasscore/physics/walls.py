@@ -107,6 +107,9 @@ def _hypothesis_weights(xy: NDArray[np.float64], nxy: NDArray[np.float64],
 #: ``min_wall_area_m2``: its refit could not make it a wall. (A weak refitted plane no
 #: longer ends it: that depended on which hypothesis a round happened to pick.)
 HOPELESS_SHARE = 0.25
+#: Below this share of the samples with a normal, a wall's area counts the points on
+#: its plane that got none (see :func:`find_walls`).
+SPARSE_NORMALS = 0.5
 #: Points that weigh each round's hypotheses.
 EVAL_POINTS = 60_000
 #: Pairs drawn at a time for the RANSAC hypotheses, and at most in all.
@@ -175,6 +178,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     nrm = np.asarray(normals, dtype=np.float64)
     vertical_surface = np.abs(nrm[:, 2]) < 0.3
     has_normal = np.any(nrm != 0.0, axis=1)
+    sparse_normals = bool(np.mean(has_normal) < SPARSE_NORMALS) if len(nrm) else False
     z_lo, z_hi = np.percentile(pts[:, 2], [1, 99])
     alive = vertical_surface.copy()
     pairs = _PairPool(np.flatnonzero(vertical_surface), rng)
@@ -236,17 +240,21 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         inl = idx[near & (np.abs(nrm[idx, :2] @ n2) > 0.85)]
         if abs(c) <= MIN_WALL_DISTANCE_M:
             continue
-        # The wall's area counts its facing points and, beside them, the points on its
-        # plane that got no normal at all: on a ring lidar's coarse grid most bins of a
-        # cluttered room lie across a depth jump from a neighbour, and a real 64-ring
-        # office frame gave normals to 37 % of its points, so its walls' facing points
-        # held 1.4-1.5 m² of walls 2.6-3.4 m² large. A point whose normal disagrees
-        # (a floor, a table's edge) still counts nothing.
-        unknown = idx[near & ~has_normal[idx]]
+        # Where most of the scan got no normal, the wall's area counts its facing points
+        # and, beside them, the points on its plane that got no normal at all: on a ring
+        # lidar's coarse grid most bins of a cluttered room lie across a depth jump from
+        # a neighbour, and a real 64-ring office frame gave normals to 37 % of its
+        # points, so its walls' facing points held 1.4-1.5 m² of walls 2.6-3.4 m²
+        # large. A point whose normal disagrees (a floor, a table's edge) still counts
+        # nothing. Elsewhere (75-94 % with normals on TLS scans and the real rooms) the
+        # facing points alone count: there the few points without one add nothing but
+        # walls at the threshold that come and go with a millimetre of the scanner.
         area = float(area_per[inl].sum())
         if area < HOPELESS_SHARE * params.min_wall_area_m2:
             continue
-        if area + float(area_per[unknown].sum()) < params.min_wall_area_m2:
+        if sparse_normals:
+            area += float(area_per[idx[near & ~has_normal[idx]]].sum())
+        if area < params.min_wall_area_m2:
             continue
         # The plane itself: refitted until its own inliers give it back, so that it no
         # longer depends on which hypothesis won the round (which points the round's
