@@ -1,4 +1,4 @@
-"""Benchmark projects of many stations (issue 14): an E57 of posed scans built from one
+"""Benchmark projects of many stations: an E57 of posed scans built from one
 cached benchmark scan, and a timed ``glasscore detect`` run over it whose worker
 processes' peak memory is sampled.
 

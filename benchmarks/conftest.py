@@ -49,7 +49,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                          "(default: not run)")
     group.addoption("--bench-stations", default="10",
                     help="comma-separated station counts of the cost-per-station runs "
-                         "(small stations; default 10, the issue's 10,50,200)")
+                         "(small stations; default 10, the full run 10,50,200)")
 
 
 def bench_sizes(config: pytest.Config) -> list[str]:

@@ -1,4 +1,4 @@
-"""Benchmarks of projects of many stations (issue 14): two workers against one on twelve
+"""Benchmarks of projects of many stations: two workers against one on twelve
 stations of 1.35 M points, and the cost per station at 10, 50 and 200 stations.
 
 Each run is ``glasscore detect`` on an E57 of posed scans in a fresh process
@@ -15,7 +15,7 @@ import pytest
 from benchmarks.building import project_e57, run_project
 from benchmarks.conftest import record_project
 
-#: Issue 14's target: 2 workers take at most this share of 1 worker's wall time.
+#: The target: 2 workers take at most this share of 1 worker's wall time.
 MAX_TWO_WORKER_SHARE = 0.65
 
 
@@ -57,7 +57,7 @@ def test_cost_per_station(n_stations: int, benchmark: Any, tmp_path: Path,
 
 def test_worker_memory_on_large_stations(benchmark: Any, tmp_path: Path,
                                          request: pytest.FixtureRequest) -> None:
-    """Issue 14's per-worker memory target (at most 3 x the XYZ array of the largest
+    """The per-worker memory target (at most 3 x the XYZ array of the largest
     scan) on stations of the size real TLS stations have: two stations of the 10 M or
     40 M benchmark scan (``--bench-large-stations``; skipped unless given)."""
     size = request.config.getoption("--bench-large-stations")

@@ -689,7 +689,7 @@ class SceneScore:
     detections: list[Detection] = field(repr=False)
     truth: SceneTruth = field(repr=False)
     #: Where windows and doors are, whatever kind each detection claims: every detection
-    #: counts as a claim, at IoU 0.5 (issue 15's location score).
+    #: counts as a claim, at IoU 0.5 (the location score of scans without a position).
     location: ThresholdScore | None = None
 
     @property

@@ -1,5 +1,5 @@
 """A building, not a scan: every scan of a project as a Dask task, fused into one set of
-windows (issue 14).
+windows.
 
 Data flow:
 

@@ -1,4 +1,4 @@
-"""Fusion of the windows several stations found: one window per pane (issue 14, first step).
+"""Fusion of the windows several stations found: one window per pane.
 
 Input: per scan, its index and its :class:`~glasscore.result.Window` list, all in the
 project's one frame (an E57's posed scans, or scans registered to each other). Output:

@@ -393,13 +393,13 @@ def _thesis_wide_closing() -> Params:
 
 
 def _physics() -> Params:
-    """Ray evidence on wall planes, grid from the scan's own sampling (issue 8)."""
+    """Ray evidence on wall planes, grid from the scan's own sampling."""
     return replace(Params(), pipeline=PipelineParams(method=Method.OPENINGS),
                    projection=ProjectionParams(auto_resolution=True))
 
 
 def _facade() -> Params:
-    """No scanner position (issue 15): windows and doors as framed recesses and gaps in
+    """No scanner position: windows and doors as framed recesses and gaps in
     the wall planes, from the points alone (:mod:`glasscore.facade`)."""
     return replace(Params(), pipeline=PipelineParams(method=Method.FACADE))
 

@@ -1,5 +1,5 @@
 """Simulated surveys of several stations: one scene scanned from each of its stations,
-written as a project with the truth in world coordinates (issue 14).
+written as a project with the truth in world coordinates.
 
 Layout::
 

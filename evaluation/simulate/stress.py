@@ -93,7 +93,7 @@ SIGN_LABELS = ("shop sign",)
 
 #: The operator's sector and reach (the real hand-held frames: within 1.5 m, a 120
 #: degree sector behind the sensor, -48 to +43 degrees of elevation), and the share of
-#: all returns it takes (10-30 % in the issue's figures; the middle).
+#: all returns it takes (10-30 % in the real frames' figures; the middle).
 OPERATOR_SECTOR_DEG = 120.0
 OPERATOR_ELEVATION_DEG = (-48.0, 43.0)
 OPERATOR_RANGE_M = (0.4, 1.5)

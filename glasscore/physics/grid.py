@@ -14,7 +14,7 @@ ray (:func:`scanner_raster`, :func:`_aligned`): each bin holds the same rays, an
 moves to another bin only when its direction changes by that much. A bin size from a
 ladder of round values cuts through the rays somewhere whatever its size, and a scanner
 position moved by 1 mm then moves rays across bin edges there; a bin size from an
-estimate that jitters jumps between rungs (both were seen, issue 16). Scans without
+estimate that jitters jumps between rungs (both were seen on simulated scans). Scans without
 such a comb (spinning lidars with uneven rings, moving platforms, merged or resampled
 clouds) keep the ladder.
 """

@@ -422,7 +422,7 @@ def _regular_grid(seps: NDArray[np.float64], /) -> tuple[float, float] | None:
     of its lines empty (see the constants), since every whole fraction of the pitch
     fits too. A comb's coherence (``|mean exp(2 pi i x / p)|``), used before, fell
     below its bar at the true pitch when one stray line was seen by five pairs, and a
-    half or third of the pitch then fitted by chance (issue 16: 0.98 m for a 1.96 m
+    half or third of the pitch then fitted by chance (0.98 m for a 1.96 m
     curtain wall, 0.93 m for 2.72 m transoms, once the grid's bins started elsewhere).
     Pitch and first position are then fitted by least squares over the lines on it.
     """

@@ -1,4 +1,4 @@
-"""The grid fitted to a scanner's own raster (issue 16, stable results).
+"""The grid fitted to a scanner's own raster (stable results).
 
 A terrestrial scanner's rays lie on a comb in elevation and in azimuth. Bins that are a
 whole number of quarter steps across, with their edges kept an eighth of a step clear of
