@@ -414,18 +414,17 @@ def _project_of(d: Path, scan_path: Path) -> tuple[Path | None, Path | None]:
 def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> LoadedScene:
     """Read a scene folder's scan, scanner position and truth."""
     import glasscore
-    from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE
+    from glasscore.evaluation.simulate.building import read_truth_scanner
     from glasscore.io import read_scan, read_sidecar_scanner
 
     d = Path(scene_dir)
     scan_path = scene_scan_path(d)
     scan = read_scan(scan_path)
-    kept = d / "truth" / TRUTH_SCANNER_FILE
-    if read_sidecar_scanner(scan_path) is None and kept.is_file():
+    kept = read_truth_scanner(d)
+    if read_sidecar_scanner(scan_path) is None and kept is not None:
         # a registered export: the detection input has no position; scoring uses the
         # one kept with the truth
-        scanner = np.asarray(json.loads(kept.read_text(encoding="utf-8"))["scanner"],
-                             dtype=np.float64)
+        scanner = kept
     else:
         scanner = np.asarray(glasscore.resolve_scanner(scan), dtype=np.float64)
     tree = scene_tree(scan.points)
@@ -437,7 +436,7 @@ def load_scene(scene_dir: str | Path, /, *, tolerance_m: float = 0.001) -> Loade
                        point_kind=_point_kind(d, len(scan.points)), project=project,
                        stations=None if mobile else side,
                        trajectory=side if mobile else None,
-                       export=read_sidecar_scanner(scan_path) is None and kept.is_file())
+                       export=read_sidecar_scanner(scan_path) is None and kept is not None)
 
 
 def _point_kind(d: Path, n_points: int) -> NDArray[np.uint8] | None:

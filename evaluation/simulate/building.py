@@ -35,6 +35,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from glasscore.errors import OutputError, ParameterError
 from glasscore.io import atomic_path
@@ -55,6 +56,16 @@ DETECT_INPUTS = ("e57", "las", "las-estimated", "trajectory", "merged")
 #: A merged export's reference position for scoring only, kept with the truth (the
 #: detection input carries none).
 TRUTH_SCANNER_FILE = "scanner.json"
+
+
+def read_truth_scanner(scene_dir: Path, /) -> NDArray[np.float64] | None:
+    """The scanner position a registered export keeps with its truth for scoring
+    (``truth/scanner.json``), or None where the scene has none."""
+    kept = Path(scene_dir) / "truth" / TRUTH_SCANNER_FILE
+    if not kept.is_file():
+        return None
+    return np.asarray(json.loads(kept.read_text(encoding="utf-8"))["scanner"],
+                      dtype=np.float64)
 
 
 def station_yaw_deg(k: int, /) -> float:

@@ -219,14 +219,11 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     scan_path = scene_scan_path(s)
     if scan_path.suffix.lower() not in (".las", ".laz"):
         raise GlassError(f"{scan_path.name}: a stress needs a LAS/LAZ scene")
-    from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE
+    from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE, read_truth_scanner
 
     scanner = read_sidecar_scanner(scan_path)
     kept = s / "truth" / TRUTH_SCANNER_FILE  # a registered export keeps it with the truth
-    truth_scanner = scanner
-    if scanner is None and kept.is_file():
-        truth_scanner = np.asarray(json.loads(kept.read_text(encoding="utf-8"))["scanner"],
-                                   dtype=np.float64)
+    truth_scanner = scanner if scanner is not None else read_truth_scanner(s)
     if scanner is None and stress == "operator":
         raise GlassError(f"{s.name}: the operator stress needs a one-scan scene with its "
                          "scanner file")
