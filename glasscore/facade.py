@@ -85,6 +85,7 @@ DIM_RATIO = 0.6
 #: shop floor seen through one door does not.
 GROUND_BIN_M = 0.5
 GROUND_MIN_ALONG = 0.3
+#: ... and only the ground within this of the wall's plane (its foot) counts.
 GROUND_NEAR_M = 1.0
 #: The recesses decide a wall's front first where the points within the recess depth
 #: on one side outnumber the other side's this many times over (and are this many).
@@ -154,6 +155,7 @@ class _Grid:
     ground_row: int
     ref: NDArray[np.float64]  # the wall's local points per cell
     n_front: NDArray[np.float64]  # points up to FRONT_M in front of the plane
+    seen: NDArray[np.bool_]  # cells holding what a window or door would (:func:`_seen`)
 
 
 @dataclass
@@ -439,7 +441,8 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
                  surface=surface.reshape(shape), n_any=n_any.reshape(shape),
                  n_through=n_through.reshape(shape), dim=dim.reshape(shape),
                  is_wall=is_wall, ground_row=ground_row, ref=ref,
-                 n_front=n_front.reshape(shape))
+                 n_front=n_front.reshape(shape),
+                 seen=_seen(surface.reshape(shape), ground_row, cell, p.recess_max_m))
 
 
 def _local_offset(u: NDArray[np.float64], z: NDArray[np.float64], depth: NDArray[np.float64],
@@ -509,17 +512,17 @@ def _split_columns(comp: NDArray[np.bool_], frame_col: NDArray[np.bool_],
     return out
 
 
-def _seen(grid: _Grid, recess_max: float) -> NDArray[np.bool_]:
+def _seen(surface: NDArray[np.float64], ground_row: int, cell: float, recess_max: float
+          ) -> NDArray[np.bool_]:
     """Cells something was seen in that a window or a door would hold: a surface in the
     wall's recess (glass, frames, a blind), or, up to a door's height above the ground,
     anything (an open door shows the inside). Points far behind the wall higher up are
     not enough: without a position, the inside seen through a shop window below projects
     onto the wall above it (the shop's ceiling behind a cut-out sign)."""
-    surf = grid.surface
-    fin = np.isfinite(surf)
-    rows = np.arange(grid.shape[0])[:, None]
-    door_zone = (rows - grid.ground_row) * grid.cell < DOOR_HEIGHT_M + GROUND_M
-    return fin & ((surf <= recess_max) | door_zone)
+    fin = np.isfinite(surface)
+    rows = np.arange(surface.shape[0])[:, None]
+    door_zone = (rows - ground_row) * cell < DOOR_HEIGHT_M + GROUND_M
+    return fin & ((surface <= recess_max) | door_zone)
 
 
 def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
@@ -537,7 +540,6 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
     min_h = max(2, int(np.ceil(p.min_height_m / grid.cell)))
     ground_rows = grid.ground_row + int(np.ceil(GROUND_M / grid.cell))
     empty_rows = max(2, int(np.ceil(EMPTY_BAND_M / grid.cell)))
-    seen_all = _seen(grid, p.recess_max_m)
     for k, sl in enumerate(objects, start=1):
         if sl is None:
             continue
@@ -548,7 +550,7 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
         if comp.shape[1] < min_w or comp.shape[0] < min_h:
             continue
         surf = grid.surface[sl]
-        seen_cells = seen_all[sl]
+        seen_cells = grid.seen[sl]
         # frame columns: where the region's surface comes forward to the wall band in
         # most of its cells (a mullion or a pier in the recess)
         fwd = comp & np.isfinite(surf) & (surf <= 2.0 * grid.wall.tol_m)
@@ -785,7 +787,7 @@ def _judge(g: _Grid, b: _Box, p: FacadeParams
     recess_share = float(recess.mean())
     shadow = float(((g.n_front[sl] > 0) & ~recess).mean())
     feats["shadow_share"] = shadow
-    seen = float(_seen(g, p.recess_max_m)[sl].mean())
+    seen = float(g.seen[sl].mean())
     feats["seen_share"] = seen
     if seen < MIN_SEEN:
         why = (f"something in front ({shadow:.0%}): its shadow" if shadow > 0.3 else

@@ -250,9 +250,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         # facing points alone count: there the few points without one add nothing but
         # walls at the threshold that come and go with a millimetre of the scanner.
         area = float(area_per[inl].sum())
-        if area < HOPELESS_SHARE * params.min_wall_area_m2:
-            continue
-        if sparse_normals:
+        if sparse_normals and area >= HOPELESS_SHARE * params.min_wall_area_m2:
             area += float(area_per[idx[near & ~has_normal[idx]]].sum())
         if area < params.min_wall_area_m2:
             continue
