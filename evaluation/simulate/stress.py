@@ -13,12 +13,23 @@ come from real scans:
   consecutive returns, as whole UDP packets of a spinning lidar are lost (a packet
   carries 16-32 azimuth columns of every ring: 64 rings x 16 columns = 1,024 returns
   on a 64-ring head; Ouster and Hesai packet layouts). The scan order of the file is
-  the order of the runs.
+  the order of the runs, which for a TLS written row by row or a ring lidar written
+  ring by ring makes strips along the rows.
+- **Lost packets across the rings** (``packets-15``): 15 % of the scan's azimuth
+  columns lost in whole packets of 16 columns of every ring, as a spinning lidar loses
+  them: an Ouster OS1 lidar packet holds 16 measurement blocks, each one azimuth column
+  of all its channels (``columns_per_buffer = 16`` in the ROS 2 driver's
+  ``OS1_packet.hpp``). The columns are the scan's own azimuth steps, measured on the
+  cloud from its scanner (:func:`glasscore.physics.grid.scanner_raster`); a TLS scene
+  gets the same strips of its own columns.
 - **Operator** (``operator``): the person and rig carrying a hand-held or backpack
   sensor: 30 % of the real frames' points lay within 1.5 m of the sensor, all in a
-  120 degree sector behind it, from -48 to +43 degrees of elevation. Here 20 % of all
-  returns, drawn from that sector (centred opposite the scene's first window), are
-  moved onto the operator, 0.4-1.5 m along their own ray: what lay beyond is hidden.
+  120 degree sector behind it, from -48 to +43 degrees of elevation. Here the returns
+  of that sector nearest its middle (opposite the scene's first window), 20 % of all
+  returns, end on the operator, 0.4-1.5 m along their own ray: a body is opaque, so
+  what lay beyond them is hidden. A window of which the operator hides at least half
+  of the points is out of view of this scan (no scan of it could find it at IoU 0.5)
+  and leaves the stressed truth; ``scene.json`` lists it under ``stress``.
 - **Thinning** (``thin-2cm``, ``thin-5cm``, ``thin-10cm``): one point per voxel (the
   first in the file's order), as exports and merged clouds are thinned: the real street
   facades measured had about 5 cm spacing.
@@ -37,7 +48,8 @@ come from real scans:
   a door) stays.
 
 The last two need a scene made from a layout with such surfaces (``storefront``); the
-others work on any LAS/LAZ scene. Only ``operator`` needs the scanner's position.
+others work on any LAS/LAZ scene. Only ``operator`` and ``packets-15`` need the
+scanner's position.
 
 The truth: each region's cut cloud keeps only its points that remain (a region left
 with fewer than 3 points keeps its rectangle alone, which the scoring uses anyway);
@@ -74,6 +86,8 @@ STRESSES: dict[str, Stress] = {s.name: s for s in (
     Stress("dropout-10", "10 % of the returns lost at random"),
     Stress("dropout-20", "20 % of the returns lost at random"),
     Stress("bursts-15", "15 % of the returns lost in runs of 30-600 (lost packets)"),
+    Stress("packets-15", "15 % of the azimuth columns lost in packets of 16 columns of "
+                         "every ring"),
     Stress("operator", "an operator and rig within 1.5 m, 20 % of the returns, in a 120 "
                        "degree sector behind the sensor"),
     Stress("thin-2cm", "one point per 2 cm voxel"),
@@ -98,8 +112,12 @@ OPERATOR_SECTOR_DEG = 120.0
 OPERATOR_ELEVATION_DEG = (-48.0, 43.0)
 OPERATOR_RANGE_M = (0.4, 1.5)
 OPERATOR_SHARE = 0.20
+#: A truth window of which the operator hides this share of the points is out of view.
+OPERATOR_HIDES = 0.5
 #: Lost packets: runs of this many consecutive returns.
 BURST_RUN = (30, 600)
+#: Lost packets across the rings: azimuth columns per packet (Ouster OS1).
+PACKET_COLUMNS = 16
 
 
 def _keep_random(n: int, lost: float, rng: np.random.Generator) -> NDArray[np.bool_]:
@@ -117,6 +135,37 @@ def _keep_bursts(n: int, lost: float, rng: np.random.Generator) -> NDArray[np.bo
         keep[start:start + run] = False
         dropped += before
     return keep
+
+
+def _keep_packets(points: NDArray[np.float64], scanner: NDArray[np.float64], lost: float,
+                  rng: np.random.Generator) -> NDArray[np.bool_]:
+    """Keep-mask with ``lost`` of the scan's azimuth columns dropped, in whole packets of
+    ``PACKET_COLUMNS`` columns (every ring of a column goes with it)."""
+    from glasscore.physics.grid import estimate_step_deg, scanner_raster
+
+    rel = points - scanner
+    az = (np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) + 180.0) % 360.0
+    raster = scanner_raster(points, scanner, guess_deg=estimate_step_deg(points, scanner))
+    if raster is not None:
+        step, phase = raster[1].step_deg, raster[1].phase_deg
+    else:
+        # a ring lidar (no one azimuth comb, where its channels are offset): the step
+        # within its fullest ring, the points of one elevation
+        el = np.degrees(np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1])))
+        ring_key = np.round(el / 0.05).astype(np.int64)
+        keys, counts = np.unique(ring_key, return_counts=True)
+        ring = np.sort(az[ring_key == keys[np.argmax(counts)]])
+        gaps = np.diff(ring)
+        gaps = gaps[gaps > 1e-6]
+        if len(gaps) == 0:
+            raise GlassError("the packets stress needs a scan on a raster of azimuth "
+                             "steps; none was found from its scanner")
+        step, phase = float(np.median(gaps)), 0.0
+    column = np.round((az - phase) / step).astype(np.int64)
+    n_packets = int(np.ceil(360.0 / step / PACKET_COLUMNS))
+    packet = (column // PACKET_COLUMNS) % n_packets
+    dropped = rng.choice(n_packets, size=round(lost * n_packets), replace=False)
+    return ~np.isin(packet, dropped)
 
 
 def _keep_voxel(points: NDArray[np.float64], size_m: float) -> NDArray[np.bool_]:
@@ -184,12 +233,14 @@ def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
     off = (az - behind + 180.0) % 360.0 - 180.0
     sector = ((np.abs(off) <= OPERATOR_SECTOR_DEG / 2) & (el >= OPERATOR_ELEVATION_DEG[0])
               & (el <= OPERATOR_ELEVATION_DEG[1]) & (r > OPERATOR_RANGE_M[1]))
-    idx = np.flatnonzero(sector)
-    k = min(len(idx), int(OPERATOR_SHARE * len(points)))
+    # a body is opaque: the rays nearest the middle of the sector behind the sensor
+    # all end on it, as many as make up OPERATOR_SHARE of the returns
+    k = min(int(np.count_nonzero(sector)), int(OPERATOR_SHARE * len(points)))
     moved = np.zeros(len(points), dtype=bool)
     if k == 0:
         return points, moved
-    pick = rng.choice(idx, size=k, replace=False)
+    idx = np.flatnonzero(sector)
+    pick = idx[np.argsort(np.abs(off[idx]), kind="stable")[:k]]
     moved[pick] = True
     out = points.copy()
     new_r = rng.uniform(*OPERATOR_RANGE_M, size=k)
@@ -224,8 +275,8 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     scanner = read_sidecar_scanner(scan_path)
     kept = s / "truth" / TRUTH_SCANNER_FILE  # a registered export keeps it with the truth
     truth_scanner = scanner if scanner is not None else read_truth_scanner(s)
-    if scanner is None and stress == "operator":
-        raise GlassError(f"{s.name}: the operator stress needs a one-scan scene with its "
+    if scanner is None and stress in ("operator", "packets-15"):
+        raise GlassError(f"{s.name}: the {stress} stress needs a one-scan scene with its "
                          "scanner file")
     rng = np.random.default_rng(seed)
     las = laspy.read(scan_path)
@@ -237,6 +288,9 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         keep = _keep_random(n, int(stress.split("-")[1]) / 100.0, rng)
     elif stress == "bursts-15":
         keep = _keep_bursts(n, 0.15, rng)
+    elif stress == "packets-15":
+        assert scanner is not None  # refused above
+        keep = _keep_packets(pts, scanner, 0.15, rng)
     elif stress.startswith("thin-"):
         keep = _keep_voxel(pts, float(stress.removeprefix("thin-").removesuffix("cm")) / 100)
     elif stress in ("cut-signs", "no-ground"):
@@ -281,15 +335,21 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         shutil.copy2(sidecar, d / sidecar.name)
     if kept.is_file():
         shutil.copy2(kept, d / "truth" / kept.name)
+    hidden = sorted(r.id for r in truth.regions if len(r.point_index)
+                    and np.mean(moved[r.point_index]) >= OPERATOR_HIDES)
     if (s / "scene.json").is_file():
         doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
         doc["stress"] = {"name": stress, "description": STRESSES[stress].description,
                          "seed": seed, "points_kept": int(keep.sum()),
-                         "operator_points": int(moved.sum())}
+                         "operator_points": int(moved.sum()),
+                         "hidden_regions": [int(i) for i in hidden]}
         (d / "scene.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     # the truth, on the points that remain
     regions = json.loads((s / "truth" / "regions.json").read_text(encoding="utf-8"))
     by_id = {r.id: r for r in truth.regions}
+    if hidden:
+        regions["regions"] = [e for e in regions.get("regions", [])
+                              if int(e["id"]) not in set(hidden)]
     for entry in regions.get("regions", []):
         region = by_id.get(int(entry["id"]))
         if region is None or not entry.get("file"):

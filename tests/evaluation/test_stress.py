@@ -29,13 +29,21 @@ STREET_ONLY = ("cut-signs", "no-ground")
 
 @pytest.mark.parametrize("name", sorted(set(STRESSES) - set(STREET_ONLY)))
 def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name: str):
+    import json
+
     out = stress_scene(scene, tmp_path / name, name, seed=3)
     before, after = load_scene(scene), load_scene(out)
-    assert len(after.truth.regions) == len(before.truth.regions)
+    hidden = json.loads((out / "scene.json").read_text(encoding="utf-8"))["stress"][
+        "hidden_regions"]
+    if name != "operator":
+        assert hidden == []
+    assert [r.id for r in after.truth.regions] == [
+        r.id for r in before.truth.regions if r.id not in hidden]
     n0, n1 = len(before.scan.points), len(after.scan.points)
     kind = load_point_truth(out)["kind"]
     assert kind.shape == (n1,)
-    for r0, r1 in zip(before.truth.regions, after.truth.regions, strict=True):
+    seen = [r for r in before.truth.regions if r.id not in hidden]
+    for r0, r1 in zip(seen, after.truth.regions, strict=True):
         assert np.allclose(r0.rect.corners, r1.rect.corners)  # the rectangles stay
         assert len(r1.point_index) <= len(r0.point_index)
     lost = 1 - n1 / n0
@@ -58,8 +66,31 @@ def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name
         assert np.all(kind[moved] == 0)  # the operator's returns are direct, of no pane
         rel = after.scan.points[moved] - after.scanner
         az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
-        spread = (az - np.median(az) + 180) % 360 - 180
+        middle = np.median(az)
+        spread = (az - middle + 180) % 360 - 180
         assert np.ptp(spread) <= 121  # one 120-degree sector
+        # opaque: within the body's span and elevations, every ray ends on it
+        centre = middle + (spread.max() + spread.min()) / 2
+        half = (spread.max() - spread.min()) / 2
+        rel0 = before.scan.points - before.scanner
+        off0 = (np.degrees(np.arctan2(rel0[:, 1], rel0[:, 0])) - centre + 180) % 360 - 180
+        el0 = np.degrees(np.arcsin(rel0[:, 2] / np.linalg.norm(rel0, axis=1)))
+        inside = ((np.abs(off0) < 0.95 * half) & (el0 > -47) & (el0 < 42)
+                  & (np.linalg.norm(rel0, axis=1) > 1.5))
+        assert moved[inside].mean() > 0.99
+        # the windows it hides at least half of are out of the truth, and only those
+        for r in before.truth.regions:
+            assert (np.mean(moved[r.point_index]) >= 0.5) == (r.id in hidden)
+    elif name == "packets-15":
+        assert lost == pytest.approx(0.15, abs=0.04)
+        # whole columns of the scan: the rays beside a lost one in azimuth are lost too
+        rel0 = before.scan.points - before.scanner
+        az0 = np.degrees(np.arctan2(rel0[:, 1], rel0[:, 0]))
+        gone = ~np.isin(np.arange(n0), _kept_rows(scene, out))
+        col = np.round(az0 / 0.5).astype(int)  # the scene's 0.5 degree step
+        share = np.bincount(col - col.min(), weights=gone) / np.bincount(col - col.min())
+        share = share[np.isfinite(share)]
+        assert np.mean((share < 0.05) | (share > 0.95)) > 0.95
     elif name == "no-intensity":
         assert before.scan.intensity is not None and after.scan.intensity is None
     elif name == "no-returns":
