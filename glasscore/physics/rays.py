@@ -54,6 +54,11 @@ GRAZING_COS = float(np.cos(np.radians(70.0)))
 #: are mostly a mixed pixel at a frame's edge, and count as two points.
 NEAR_NORMAL_DEG = 20.0
 NEAR_NORMAL_COS = float(np.cos(np.radians(NEAR_NORMAL_DEG)))
+#: The longest run of empty bins (along a row or a column of the scan's own raster)
+#: that :func:`lost_returns` reads from its ends: one lost pulse, or up to three
+#: scan lines of lost packets side by side. A window or a passage is wider than three
+#: of the scan's own steps at any range the detector works at.
+LOST_RUN_BINS = 3
 
 
 def covered_pixels(proj: Projection, /) -> NDArray[np.bool_]:
@@ -329,9 +334,154 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
         through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
         front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
         on_px = on_wall & (n_all > 0) & ~through & ~front
+    through = through & ~lost_returns(through, n_all, pix_wall, covered, proj.height,
+                                      proj.width)
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
                    front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on,
                    near_normal=near_normal)
+
+
+def _nearest_known(known: NDArray[np.bool_], /) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """Per bin of an (H, W) image, the column of the nearest ``known`` bin at or before
+    it and at or after it in its row (-1 and W where there is none)."""
+    w = known.shape[1]
+    cols = np.arange(w, dtype=np.int32)
+    before = np.maximum.accumulate(np.where(known, cols, np.int32(-1)), axis=1)
+    after = np.minimum.accumulate(np.where(known, cols, np.int32(w))[:, ::-1], axis=1)[:, ::-1]
+    return before, after
+
+
+def _leaks(empty_any: NDArray[np.bool_], no_wall: NDArray[np.bool_], /) -> NDArray[np.bool_]:
+    """Per bin of an (H, W) image: ``empty_any`` and in a run of such bins along its row
+    that holds a ``no_wall`` bin."""
+    h, w = empty_any.shape
+    flat = empty_any.reshape(-1)
+    # a new run starts at every empty bin whose left neighbour (in its row) is not empty
+    start = flat.copy()
+    start[1:] &= ~flat[:-1]
+    start[::w] = flat[::w]
+    run = np.cumsum(start) - 1
+    hit = np.zeros(int(start.sum()), dtype=bool)
+    sel = flat & no_wall.reshape(-1)
+    hit[run[sel]] = True
+    out = np.zeros(h * w, dtype=bool)
+    out[flat] = hit[run[flat]]
+    return out.reshape(h, w)
+
+
+def _ends_through(anchor: NDArray[np.bool_], passed: NDArray[np.bool_],
+                  wall: NDArray[np.int16], /) -> tuple[NDArray[np.int32], NDArray[np.bool_]]:
+    """Along each row of (H, W) images: per bin, the number of bins between the nearest
+    ``anchor`` bins before and after it (the int32 maximum where one side has none), and
+    whether one of those two went through (``passed``) the bin's own wall."""
+    before, after = _nearest_known(anchor)
+    w = anchor.shape[1]
+    rows = np.arange(anchor.shape[0])[:, None]
+    has_b, has_a = before >= 0, after < w
+    gap = np.where(has_b & has_a, after - before - 1, np.iinfo(np.int32).max).astype(np.int32)
+    b = np.maximum(before, 0)
+    a = np.minimum(after, w - 1)
+    ends = ((has_b & passed[rows, b] & (wall[rows, b] == wall))
+            | (has_a & passed[rows, a] & (wall[rows, a] == wall)))
+    return gap, ends
+
+
+def _near(holes: NDArray[np.bool_], /, *, along_rows: bool | None = None) -> NDArray[np.bool_]:
+    """Per bin of an (H, W) image: within ``LOST_RUN_BINS`` bins of a ``holes`` bin along
+    its row (``along_rows`` True), its column (False), or either (None)."""
+    import cv2
+
+    side = 2 * LOST_RUN_BINS + 1
+    src = holes.astype(np.uint8)
+    out = np.zeros(holes.shape, dtype=bool)
+    if along_rows is None or along_rows:
+        out |= np.asarray(cv2.dilate(src, np.ones((1, side), np.uint8))) > 0
+    if along_rows is None or not along_rows:
+        out |= np.asarray(cv2.dilate(src, np.ones((side, 1), np.uint8))) > 0
+    return out
+
+
+def _mostly(part: NDArray[np.bool_], whole: NDArray[np.bool_], /) -> NDArray[np.bool_]:
+    """Per bin of an (H, W) image: ``part`` holds at least half of the ``whole`` bins in
+    the box of ``2 * LOST_RUN_BINS + 1`` bins a side around it."""
+    import cv2
+
+    side = 2 * LOST_RUN_BINS + 1
+    n_part = np.asarray(cv2.boxFilter(part.astype(np.float32), -1, (side, side),
+                                      normalize=False, borderType=cv2.BORDER_CONSTANT))
+    n_whole = np.asarray(cv2.boxFilter(whole.astype(np.float32), -1, (side, side),
+                                       normalize=False, borderType=cv2.BORDER_CONSTANT))
+    return np.asarray(n_part >= 0.5 * np.maximum(n_whole, 1.0))
+
+
+def lost_returns(through: NDArray[np.bool_], n_all: NDArray[np.int32],
+                 pix_wall: NDArray[np.int16], covered: NDArray[np.bool_], height: int,
+                 width: int, /) -> NDArray[np.bool_]:
+    """Through bins without a return (H * W,) that are better read as returns lost than
+    as rays that went through a wall.
+
+    A pulse that brings nothing back is a ray through glass or an opening only where
+    the bins around it say so. Real scanners also lose returns of their own: single
+    pulses at random (8-17 % of the pulses of a real hand-held 64-ring lidar returned
+    nothing), and whole packets (an Ouster packet holds 16 azimuth columns of every
+    ring), which cross walls as strips of a few scan lines in the file's order, or as
+    columns across the whole view. So the empty bins on a wall are read from the bins
+    around them, on the scan's own raster:
+
+    - A run of empty bins that reaches, along its row or its column, beyond the walls
+      into bins with no wall in view is returns lost (glass cannot empty the floor or
+      the ceiling), except where the nearest bins across the run went through the same
+      wall: a lost column across a window stays in the window.
+    - A bin whose run is at most ``LOST_RUN_BINS`` long along its row or its column
+      (a lost pulse, a strip of a few scan lines) went through where a bin with
+      returns at an end of that short run did: inside a window it stays window, on a
+      wall it stays wall. The long way along a strip is not asked for its ends (they
+      are the windows the strip runs between), only whether a bin within
+      ``LOST_RUN_BINS`` along it went through: a lost strip holds no return along its
+      own line, a pane as narrow between its mullions does. It went through, too,
+      where empty bins are half of the wall's bins in the box of
+      ``2 * LOST_RUN_BINS + 1`` around it (a pane with a few returns of its own on
+      its plane, over a hole: random dropouts of 5-20 %, or a strip of three lines in
+      a box of seven, stay under half), or within ``LOST_RUN_BINS`` along its row or
+      column of a hole (next item): the hole's ragged edge.
+    - A bin whose runs are longer both ways is a hole in its own right (glass with
+      nothing in range behind it, or a passage) and went through.
+    """
+    h, w = height, width
+    out = np.zeros(h * w, dtype=bool)
+    if h * w == 0:
+        return out
+    thr = through.reshape(h, w)
+    na = n_all.reshape(h, w)
+    wall = pix_wall.reshape(h, w)
+    empty = thr & (na == 0)
+    if not empty.any():
+        return out
+    known = (wall >= 0) & (na > 0)
+    passed = thr & known
+    empty_any = (na == 0) & covered.reshape(h, w)
+    no_wall = wall < 0
+    leak_r = _leaks(empty_any, no_wall)
+    leak_c = _leaks(empty_any.T, no_wall.T).T
+    gap_r, ends_r = _ends_through(known, passed, wall)
+    gap_c, ends_c = (a.T for a in _ends_through(known.T, passed.T, wall.T))
+    gap = np.minimum(gap_r, gap_c)
+    leaking = empty & (leak_r | leak_c)
+    inner = empty & ~leaking
+    keep = (((gap_r <= LOST_RUN_BINS) & ends_r) | ((gap_c <= LOST_RUN_BINS) & ends_c)
+            | ((gap_r <= LOST_RUN_BINS) & _near(passed, along_rows=False))
+            | ((gap_c <= LOST_RUN_BINS) & _near(passed, along_rows=True))
+            | _mostly(empty, known | empty) | _near(inner & (gap > LOST_RUN_BINS)))
+    lost = inner & (gap <= LOST_RUN_BINS) & ~keep
+    if leaking.any():
+        # across a leaking run: the nearest bins with returns or that stay holes
+        anchor = known | (inner & ~lost)
+        anchor_through = passed | (inner & ~lost)
+        _, across_r = _ends_through(anchor.T, anchor_through.T, wall.T)  # leak along a row
+        _, across_c = _ends_through(anchor, anchor_through, wall)       # along a column
+        keep = (leak_r & across_r.T) | (leak_c & across_c)
+        lost |= leaking & ~keep
+    return lost.reshape(-1)
 
 
 def first_surface(points: NDArray[np.float64], scanner: NDArray[np.float64],
