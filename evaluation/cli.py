@@ -98,6 +98,12 @@ def _add_suite(sub: Any) -> None:
     p.add_argument("--estimate-stations", action="store_true",
                    help="also estimate every one-scan scene's station from its points and "
                         "compare it with the scene's own position (stations.md)")
+    p.add_argument("--stress", action="append", dest="stresses", metavar="NAME",
+                   help="also run every scene under this real-scan stress and report it "
+                        "against the clean scenes (stresses.md; repeatable; with --suite, "
+                        "added to the suite's own \"stresses\")")
+    p.add_argument("--no-stress", action="store_true",
+                   help="with --suite: leave out the stress rows the suite lists")
 
 
 def _add_sweep(sub: Any) -> None:
@@ -286,28 +292,52 @@ def _parse_overrides(items: Sequence[str] | None) -> dict[str, str]:
 
 
 def _cmd_suite(args: argparse.Namespace) -> int:
-    from glasscore.evaluation.suite import find_scene_dirs, load_suite, regenerate_scenes, run_suite
+    from glasscore.evaluation.simulate.stress import STRESSES
+    from glasscore.evaluation.suite import (
+        find_scene_dirs,
+        load_suite,
+        load_suite_stresses,
+        regenerate_scenes,
+        run_stress_rows,
+        run_suite,
+    )
 
     tol = _tolerance(args)
     overrides = _parse_overrides(args.overrides)
     presets = args.presets or ["thesis", DEFAULT_PRESET]
     progress = _stderr_progress()
+    for name in args.stresses or []:  # before any work
+        if name not in STRESSES:
+            raise GlassError(f"unknown stress {name!r}; expected one of {', '.join(STRESSES)}")
     if args.suite is not None:
         if args.scenes_dir is not None:
             raise GlassError("give either SCENES_DIR or --suite, not both")
         _, specs = load_suite(args.suite)
+        stresses = [] if args.no_stress else load_suite_stresses(args.suite)
         cache = args.cache_dir or (args.out / "scenes")
         dirs = regenerate_scenes(specs, cache, progress=progress, force=args.regenerate)
+        stress_root = cache.with_name(f"{cache.name}-stressed")
     else:
+        if args.no_stress:
+            raise GlassError("--no-stress goes with --suite")
+        stresses = []
+        stress_root = args.out / "stressed-scenes"
         if args.scenes_dir is None:
             raise GlassError("give SCENES_DIR (a folder of scene folders) or --suite JSON")
         if args.cache_dir is not None:
             raise GlassError("--scenes-dir goes with --suite; for existing scenes give "
                              "SCENES_DIR")
         dirs = find_scene_dirs(args.scenes_dir)
+    stresses += [name for name in dict.fromkeys(args.stresses or []) if name not in stresses]
     results = run_suite(dirs, presets, args.out, overrides=overrides, tolerance_m=tol,
                         progress=progress, plots=not args.no_plots)
+    if stresses:
+        run_stress_rows(dirs, stresses, presets, args.out, stress_root, clean=results,
+                        overrides=overrides, tolerance_m=tol, progress=progress,
+                        plots=not args.no_plots)
     sys.stdout.write((args.out / "comparison.md").read_text(encoding="utf-8"))
+    if stresses:
+        sys.stdout.write("\n" + (args.out / "stresses.md").read_text(encoding="utf-8"))
     if args.estimate_stations:
         from glasscore.evaluation.suite import estimate_stations
 

@@ -829,3 +829,137 @@ def run_sweep(scene_dirs: Sequence[str | Path], param: str, values: Sequence[str
 
 def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text)
+
+
+# --------------------------------------------------------------------------- stress rows
+
+#: A stress row is "within" when its F1 at IoU 0.5 is no more than this below the clean
+#: scenes' (on the same scenes): the target the real-scan stresses are held to.
+STRESS_TOLERANCE_F1 = 0.05
+
+
+def load_suite_stresses(path: str | Path, /) -> list[str]:
+    """The real-scan stresses a suite definition asks rows for (its ``"stresses"`` list
+    of :data:`glasscore.evaluation.simulate.stress.STRESSES` names; none when absent).
+
+    Raises
+    ------
+    SuiteError
+        If the list is not a list of known stress names.
+    """
+    from glasscore.evaluation.simulate.stress import STRESSES
+
+    p = Path(path)
+    doc = read_json(p, SuiteError)
+    raw = doc.get("stresses", []) if isinstance(doc, dict) else []
+    if not isinstance(raw, list) or not all(isinstance(s, str) for s in raw):
+        raise SuiteError(f"{p}: \"stresses\" must be a list of stress names")
+    unknown = [s for s in raw if s not in STRESSES]
+    if unknown:
+        raise SuiteError(f"{p}: unknown stresses {unknown}; expected some of "
+                         f"{', '.join(STRESSES)}")
+    if len(set(raw)) != len(raw):
+        raise SuiteError(f"{p}: stresses repeat: {raw}")
+    return list(raw)
+
+
+def _stress_is_current(src: Path, dst: Path, stress: str, seed: int) -> bool:
+    """``dst`` holds ``src`` under ``stress`` with ``seed``, made after ``src``'s scan."""
+    try:
+        doc = json.loads((dst / "scene.json").read_text(encoding="utf-8"))
+        made = scene_scan_path(dst).stat().st_mtime
+        source = scene_scan_path(src).stat().st_mtime
+    except (OSError, ValueError, SuiteError):
+        return False
+    info = doc.get("stress") if isinstance(doc, dict) else None
+    return (isinstance(info, dict) and info.get("name") == stress
+            and info.get("seed") == seed and made >= source)
+
+
+def stressed_scenes(scene_dirs: Sequence[Path], stress: str, root: str | Path, /, *,
+                    seed: int = 0, progress: ProgressFn | None = None,
+                    ) -> tuple[list[Path], dict[str, str]]:
+    """Every scene of ``scene_dirs`` under ``stress`` in ``root/<stress>/<scene>``, each
+    with seed ``seed + k`` as ``glasscore-eval stress`` gives them; copies made after
+    their scene are reused.
+
+    Returns the stressed scene folders and, per scene that cannot take the stress (a
+    street stress on a room, the operator without a scanner position), why."""
+    from glasscore.evaluation.simulate.stress import stress_scene
+
+    report = progress or _noop
+    out: list[Path] = []
+    refused: dict[str, str] = {}
+    for k, d in enumerate(scene_dirs):
+        dst = Path(root) / stress / d.name
+        report(f"{d.name}: {stress}", k / max(len(scene_dirs), 1))
+        if not _stress_is_current(d, dst, stress, seed + k):
+            try:
+                stress_scene(d, dst, stress, seed=seed + k)
+            except GlassError as exc:
+                refused[d.name] = str(exc)
+                continue
+        out.append(dst)
+    return out, refused
+
+
+def run_stress_rows(scene_dirs: Sequence[Path], stresses: Sequence[str],
+                    presets: Sequence[str], out_dir: str | Path, stress_root: str | Path, /,
+                    *, clean: Mapping[str, Sequence[SceneScore]],
+                    overrides: Mapping[str, Any] | None = None, tolerance_m: float = 0.001,
+                    progress: ProgressFn | None = None, plots: bool = True,
+                    ) -> list[dict[str, Any]]:
+    """One row per preset and stress: the suite run again on its scenes under the
+    stress (reports in ``out_dir/stress/<stress>/``), against the ``clean`` scores of the
+    same scenes (:func:`run_suite`'s result). Writes ``out_dir/stresses.{md,json}``.
+
+    A scene that cannot take a stress is left out of that stress's row and of its clean
+    figure, and the row says how many scenes it holds."""
+    out = Path(out_dir)
+    rows: list[dict[str, Any]] = []
+    for stress in stresses:
+        dirs, refused = stressed_scenes(scene_dirs, stress, stress_root, progress=progress)
+        if not dirs:
+            for preset in presets:
+                rows.append({"preset": preset, "stress": stress, "scenes": 0,
+                             "refused": refused})
+            continue
+        results = run_suite(dirs, presets, out / "stress" / stress, overrides=overrides,
+                            tolerance_m=tolerance_m, progress=progress, plots=plots)
+        names = {d.name for d in dirs}
+        for preset in presets:
+            base = [s for s in clean[preset] if s.scene in names]
+            stressed = scores_document(results[preset])["total"]["micro"]
+            before = scores_document(base)["total"]["micro"]
+            k = iou_key(0.5)
+            f1, f1_clean = stressed[k]["f1"], before[k]["f1"]
+            row: dict[str, Any] = {
+                "preset": preset, "stress": stress, "scenes": len(dirs),
+                "tp": stressed[k]["tp"], "fp": stressed[k]["fp"], "fn": stressed[k]["fn"],
+                "f1": f1, "clean_f1": f1_clean, "delta_f1": f1 - f1_clean,
+                "within": bool(f1 >= f1_clean - STRESS_TOLERANCE_F1), "refused": refused}
+            loc, loc_clean = stressed.get("location_iou_0.5"), before.get("location_iou_0.5")
+            if loc is not None and loc_clean is not None:
+                row["location_f1"], row["clean_location_f1"] = loc["f1"], loc_clean["f1"]
+            rows.append(row)
+    md = ["# Real-scan stresses (micro totals at IoU 0.5, against the clean scenes)", "",
+          f"Within: F1 no more than {STRESS_TOLERANCE_F1:g} below the clean scenes' F1 on "
+          "the same scenes.", "",
+          "| preset | stress | scenes | TP | FP | FN | F1 | clean F1 | F1 − clean | within |",
+          "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        if not r["scenes"]:
+            md.append(f"| {r['preset']} | {r['stress']} | 0 | – | – | – | – | – | – | "
+                      "no scene takes it |")
+            continue
+        md.append(f"| {r['preset']} | {r['stress']} | {r['scenes']} | {r['tp']} | {r['fp']} "
+                  f"| {r['fn']} | {r['f1']:.3f} | {r['clean_f1']:.3f} | "
+                  f"{r['delta_f1']:+.3f} | {'yes' if r['within'] else '**no**'} |")
+    refusals = sorted({f"{name}: {why}" for r in rows for name, why in r["refused"].items()})
+    if refusals:
+        md += ["", "Scenes left out of a stress:", "", *(f"- {x}" for x in refusals)]
+    atomic_write_text(out / "stresses.md", "\n".join(md) + "\n")
+    atomic_write_text(out / "stresses.json", json.dumps(
+        {"format": "glasscore.stresses/1", "tolerance_f1": STRESS_TOLERANCE_F1,
+         "rows": rows}, indent=2) + "\n")
+    return rows
