@@ -29,7 +29,10 @@ come from real scans:
   returns, end on the operator, 0.4-1.5 m along their own ray: a body is opaque, so
   what lay beyond them is hidden. A window of which the operator hides at least half
   of the points is out of view of this scan (no scan of it could find it at IoU 0.5)
-  and leaves the stressed truth; ``scene.json`` lists it under ``stress``.
+  and leaves the stressed truth; ``scene.json`` lists it under ``stress``. On a mobile
+  run (a scene with its ``.trajectory.csv``) the sensor's position and the way it walks
+  come from the trajectory at each point's GPS time, and the operator walks behind it;
+  no window leaves the truth there (the run sees each from other places too).
 - **Thinning** (``thin-2cm``, ``thin-5cm``, ``thin-10cm``): one point per voxel (the
   first in the file's order), as exports and merged clouds are thinned: the real street
   facades measured had about 5 cm spacing.
@@ -224,12 +227,18 @@ def _scene_doc(s: Path, stress: str) -> dict[str, object]:
 def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
               facing: NDArray[np.float64], rng: np.random.Generator,
               ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """The points with the operator's returns in place of some (and which)."""
-    rel = points - scanner
+    """The points with the operator's returns in place of some (and which).
+
+    ``scanner`` and ``facing`` are (3,), or (N, 3) per point: the sensor's position and
+    the way it faces when the point was measured (a mobile run: its trajectory, facing
+    the way it walks)."""
+    sensor = np.broadcast_to(np.asarray(scanner, dtype=np.float64), points.shape)
+    face = np.broadcast_to(np.asarray(facing, dtype=np.float64), points.shape)
+    rel = points - sensor
     r = np.linalg.norm(rel, axis=1)
     az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
     el = np.degrees(np.arcsin(np.clip(rel[:, 2] / np.maximum(r, 1e-9), -1, 1)))
-    behind = np.degrees(np.arctan2(-facing[1], -facing[0]))
+    behind = np.degrees(np.arctan2(-face[:, 1], -face[:, 0]))
     off = (az - behind + 180.0) % 360.0 - 180.0
     sector = ((np.abs(off) <= OPERATOR_SECTOR_DEG / 2) & (el >= OPERATOR_ELEVATION_DEG[0])
               & (el <= OPERATOR_ELEVATION_DEG[1]) & (r > OPERATOR_RANGE_M[1]))
@@ -244,8 +253,24 @@ def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
     moved[pick] = True
     out = points.copy()
     new_r = rng.uniform(*OPERATOR_RANGE_M, size=k)
-    out[pick] = scanner + rel[pick] / r[pick, None] * new_r[:, None]
+    out[pick] = sensor[pick] + rel[pick] / r[pick, None] * new_r[:, None]
     return out, moved
+
+
+def _walking(trajectory: Path, gps_time: NDArray[np.float64], /,
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per point, the sensor's position on a mobile run's ``trajectory`` at its GPS time
+    (linearly interpolated, as the detector reads it) and the way it walks there."""
+    from glasscore.io import read_trajectory_file
+
+    t, xyz = read_trajectory_file(trajectory)
+    pos = np.column_stack([np.interp(gps_time, t, xyz[:, i]) for i in range(3)])
+    step = np.gradient(xyz, t, axis=0)
+    step[:, 2] = 0.0
+    heading = np.column_stack([np.interp(gps_time, t, step[:, i]) for i in range(3)])
+    still = np.linalg.norm(heading, axis=1) < 1e-9
+    heading[still] = (1.0, 0.0, 0.0)  # standing still: any way
+    return pos, heading
 
 
 def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int = 0,
@@ -273,6 +298,8 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE, read_truth_scanner
 
     scanner = read_sidecar_scanner(scan_path)
+    sidecar = scan_path.with_name(f"{scan_path.stem}.scanner.txt")
+    trajectory = scan_path.with_name(f"{scan_path.stem}.trajectory.csv")
     kept = s / "truth" / TRUTH_SCANNER_FILE  # a registered export keeps it with the truth
     truth_scanner = scanner if scanner is not None else read_truth_scanner(s)
     if scanner is None and stress in ("operator", "packets-15"):
@@ -314,10 +341,14 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     truth = load_truth(s / "truth", pts, scanner=truth_scanner, scene=s.name,
                        tree=scene_tree(pts))
     if stress == "operator" and scanner is not None:
-        first = (truth.regions[0].rect.center if truth.regions
-                 else scanner + np.array([1.0, 0.0, 0.0]))
-        facing = np.asarray(first, dtype=np.float64) - scanner
-        pts, moved = _operator(pts, scanner, facing, rng)
+        if trajectory.is_file():  # a mobile run: the sensor walks, the operator behind it
+            sensor, facing = _walking(trajectory, np.asarray(las.gps_time, dtype=np.float64))
+            pts, moved = _operator(pts, sensor, facing, rng)
+        else:
+            first = (truth.regions[0].rect.center if truth.regions
+                     else scanner + np.array([1.0, 0.0, 0.0]))
+            facing = np.asarray(first, dtype=np.float64) - scanner
+            pts, moved = _operator(pts, scanner, facing, rng)
         las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
     if stress == "no-intensity":
         las.intensity = np.zeros(n, dtype=np.uint16)
@@ -330,13 +361,15 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     out = laspy.LasData(las.header)
     out.points = las.points[keep]
     out.write(d / scan_path.name)
-    sidecar = scan_path.with_name(f"{scan_path.stem}.scanner.txt")
-    if sidecar.is_file():
-        shutil.copy2(sidecar, d / sidecar.name)
+    for side in (sidecar, trajectory):  # a mobile run's trajectory goes with it
+        if side.is_file():
+            shutil.copy2(side, d / side.name)
     if kept.is_file():
         shutil.copy2(kept, d / "truth" / kept.name)
-    hidden = sorted(r.id for r in truth.regions if len(r.point_index)
-                    and np.mean(moved[r.point_index]) >= OPERATOR_HIDES)
+    # one station's hidden windows; a mobile run sees each from other places as well
+    hidden = [] if trajectory.is_file() else sorted(
+        r.id for r in truth.regions
+        if len(r.point_index) and np.mean(moved[r.point_index]) >= OPERATOR_HIDES)
     if (s / "scene.json").is_file():
         doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
         doc["stress"] = {"name": stress, "description": STRESSES[stress].description,

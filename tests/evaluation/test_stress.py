@@ -3,6 +3,7 @@ scan what its docstring says, and the truth still fits the stressed scan."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import laspy
@@ -151,3 +152,37 @@ def test_a_street_stress_on_a_scene_without_a_street_is_refused(scene: Path, tmp
 
     with pytest.raises(GlassError, match="storefront"):
         stress_scene(scene, tmp_path / "x", "cut-signs")
+
+
+def test_the_operator_walks_behind_the_sensor_of_a_mobile_run(tmp_path: Path):
+    """On a mobile run the operator is behind the sensor where it was at each point's
+    time, facing the way it walks; the trajectory goes with the stressed copy."""
+    from glasscore.evaluation.simulate import write_mobile_folder
+    from glasscore.io import read_trajectory_file
+
+    scene = build_scene("office", seed=2)
+    run = tmp_path / "run"
+    write_mobile_folder(scene, run, start=scene.scanner, end=scene.stations[0],
+                        physics="real-glass-64", seed=2, step_deg=1.2)
+    out = stress_scene(run, tmp_path / "op", "operator", seed=1)
+    assert (out / "office.trajectory.csv").is_file()
+    before = laspy.read(run / "office.las")
+    after = laspy.read(out / "office.las")
+    t, xyz = read_trajectory_file(run / "office.trajectory.csv")
+    gps = np.asarray(after.gps_time, dtype=np.float64)
+    sensor = np.column_stack([np.interp(gps, t, xyz[:, i]) for i in range(3)])
+    p0 = np.column_stack([before.x, before.y, before.z])
+    p1 = np.column_stack([after.x, after.y, after.z])
+    r0 = np.linalg.norm(p0 - sensor, axis=1)
+    r1 = np.linalg.norm(p1 - sensor, axis=1)
+    moved = (r1 < 1.5 + 1e-6) & (r0 > 1.5)
+    assert moved.mean() == pytest.approx(0.20, abs=0.02)
+    walk = xyz[-1, :2] - xyz[0, :2]
+    walk /= np.linalg.norm(walk)
+    rel = (p1 - sensor)[moved]
+    assert np.all(rel[:, :2] @ walk < 0)  # behind the walking sensor, not in front
+    # along their own rays from the sensor of their time
+    d0 = (p0 - sensor)[moved] / r0[moved, None]
+    assert np.allclose(d0, rel / r1[moved, None], atol=5e-3)  # millimetre coordinates
+    doc = json.loads((out / "scene.json").read_text(encoding="utf-8"))
+    assert doc["stress"]["hidden_regions"] == []  # a run sees its windows from elsewhere too
