@@ -570,13 +570,17 @@ SETTING_DOCS: dict[str, tuple[str, str]] = {
     "canny.low": ("", "Canny lower hysteresis threshold"),
     "canny.high": ("", "Canny upper hysteresis threshold"),
     "closing.shape": ("", "closing kernel after Canny: plus or square"),
-    "closing.size_px": ("px", "closing kernel size (odd)"),
+    "closing.size_px": ("px", "closing kernel size (odd); bins of the grid, so its size "
+                        "on a wall follows the grid (the thesis's 0.1 degree one)"),
     "contours.epsilon_frac": ("", "Douglas-Peucker tolerance, share of the perimeter"),
-    "contours.min_area_px": ("px^2", "contours smaller than this are dropped"),
+    "contours.min_area_px": ("px^2", "contours smaller than this are dropped; in bins "
+                             "of the grid (the thesis's 0.1 degree one)"),
     "contours.angle_margin_deg": ("deg", "each of 4 corners within 90 +- this"),
-    "region.margin_px": ("px", "a candidate's box grows by this before its points are taken"),
+    "region.margin_px": ("px", "a candidate's box grows by this before its points are "
+                         "taken; in bins of the grid"),
     "dbscan.eps_m": ("m", "DBSCAN neighbourhood radius"),
-    "dbscan.min_samples": ("points", "DBSCAN core-point count"),
+    "dbscan.min_samples": ("points", "DBSCAN core-point count; assumes the point "
+                           "density of the thesis's scans (a thinned cloud has fewer)"),
     "dbscan.voxel_m": ("m", "cluster voxel centroids of this size (0: every point)"),
     "score.w_linearity": ("", "score weight of linearity"),
     "score.w_planarity": ("", "score weight of planarity"),
@@ -587,7 +591,9 @@ SETTING_DOCS: dict[str, tuple[str, str]] = {
     "score.min_score": ("", "clusters scoring less are no window"),
     "label.grow_m": ("m", "points this far outside a window's rectangle still get its id"),
     "label.slab_m": ("m", "... and this far from its plane"),
-    "openings.sample_points": ("points", "subsample the wall search runs on"),
+    "openings.sample_points": ("points", "subsample the wall search runs on (areas are "
+                               "weighed by each return's measured solid angle, so no "
+                               "threshold depends on it)"),
     "openings.ransac_iterations": ("", "plane hypotheses per round of the wall search"),
     "openings.plane_tol_m": ("m", "a point within this of a plane supports it"),
     "openings.max_planes": ("", "walls found at most"),
@@ -603,7 +609,9 @@ SETTING_DOCS: dict[str, tuple[str, str]] = {
     "openings.mirror_fraction": ("", "share of ghosts that makes an opening a mirror"),
     "openings.glass_reflection_fraction": ("", "share of ghosts that is evidence of glass"),
     "openings.glass_pane_fraction": ("", "share of pane returns that is evidence of glass"),
-    "openings.min_evidence_points": ("points", "returns needed before a test counts"),
+    "openings.min_evidence_points": ("points", "returns needed before a test counts (a "
+                                     "floor for counting at all; the tests' own "
+                                     "thresholds are shares of the opening's returns)"),
     "openings.seed": ("", "random seed of the subsample and the wall search"),
     "openings.chance_test": ("", "reflections count only above the scan's chance rate"),
     "openings.passage_rule": ("", "a door-high opening at the floor without pane is open"),
