@@ -28,6 +28,13 @@ from glasscore.physics.walls import Wall
 from glasscore.projection import Projection, angles_deg
 
 GIANT_OPENING_SHARE = 0.4
+#: ... or most of the bins in which the plane shows at all (on it or through it):
+#: where something near the scanner hides much of the plane (the person carrying a
+#: hand-held sensor hid a third of the view in real frames), a plane of columns seen
+#: through that is left no longer looked like one giant hole of its extent, and stood
+#: as a wall before the room (a simulated hall under the operator stress: 29 windows
+#: of 46 found).
+GIANT_SHOWN_SHARE = 0.8
 MAX_MERGED_SHARE = 1.2
 
 
@@ -83,13 +90,16 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
     wall_counts = cl.n_all[mask & (cl.n_all > 0)]
     rays_per_px = float(np.median(wall_counts)) if len(wall_counts) else 1.0
     extent = (wall.u_range[1] - wall.u_range[0]) * (wall.z_range[1] - wall.z_range[0])
+    # the plane's bins that show it (on it, or through it); what stands in front hides it
+    shown = int(np.count_nonzero(mask & (cl.on_px | cl.through)))
     out = []
     for op in merged:
         area = (op.box[1] - op.box[0]) * (op.box[3] - op.box[2])
-        if area * op.fill >= GIANT_OPENING_SHARE * extent:
-            # An "opening" covering most of the plane's extent means the plane is no
-            # wall: coplanar faces of a column and a beam inside the room, with the rest
-            # of the room behind them.
+        if (area * op.fill >= GIANT_OPENING_SHARE * extent
+                or len(op.pixels) >= GIANT_SHOWN_SHARE * shown):
+            # An "opening" covering most of the plane's extent, or of the part of it in
+            # view, means the plane is no wall: coplanar faces of a column and a beam
+            # inside the room, with the rest of the room behind them.
             return [], True
         if _without_wall_around(op, wall) or _open_above(op, wall, proj):
             continue
