@@ -124,7 +124,8 @@ class Cloud:
     source : Path
         File the points came from.
     n_total : int
-        Number of points in the file before subsampling.
+        Number of points with coordinates in the file, before subsampling (a pulse
+        that returned nothing is not a point here).
     """
 
     points: NDArray[np.float64]
@@ -306,7 +307,13 @@ def _read_labelled(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int32] |
         names = set(las.point_format.dimension_names)
         wid = (np.asarray(las["glass_window_id"], dtype=np.int32)
                if "glass_window_id" in names else None)
-        return points.astype(np.float64), wid
+        points = points.astype(np.float64)
+        # LAS has no NaN: glasscore writes a point without coordinates (a ring lidar's
+        # pulse that returned nothing) at the header's offset, flagged withheld
+        withheld = np.asarray(las.withheld, dtype=bool)
+        if withheld.any():
+            points[withheld] = np.nan
+        return points, wid
     if suffix == ".ply":
         from glasscore.io import read_ply_properties
 
@@ -402,6 +409,17 @@ def load_cloud(path: Path, /, *, detection: Detection, max_points: int = DEFAULT
         wid = None
     if len(points) == 0:
         raise ViewerError(f"{path}: the cloud holds no points")
+    # pulses that returned nothing (NaN in a PCD or PLY, withheld in a LAS) are not drawn
+    valid = np.isfinite(points).all(axis=1)
+    if not valid.all():
+        if not valid.any():
+            raise ViewerError(f"{path}: none of its {len(points):,} points has finite "
+                              "coordinates")
+        notes.append(f"{int((~valid).sum()):,} points without coordinates (no return) "
+                     "left out")
+        log.info(notes[-1])
+        points = points[valid]
+        wid = None if wid is None else wid[valid]
     n_total = len(points)
     # Subsample first: a point's label depends on the point alone, so labelling only the
     # points drawn gives the same labels without a pass over the whole scan per pane.

@@ -252,6 +252,28 @@ def test_large_cloud_is_subsampled_uniformly_and_says_so(out_dir: Path) -> None:
     assert abs(share - (full.window_id > 0).mean()) < 0.03  # uniform, not biased
 
 
+def test_pulses_without_a_return_are_not_drawn(out_dir: Path) -> None:
+    """A ring lidar's frame holds rows for pulses that returned nothing: NaN in a PCD,
+    and in the labelled LAS glasscore writes at the header's offset, flagged withheld.
+    Drawn, they would pile up at one far corner of the scene."""
+    from glasscore.io import write_las
+
+    det = read_detection(out_dir)
+    local, wid = _scene_points(np.random.default_rng(6))
+    points = local + SCANNER
+    points[::7] = np.nan
+    path = out_dir / "scene_glass.las"
+    path.unlink()
+    write_las(path, points, extra={"glass_window_id": wid})
+    cloud = load_cloud(path, detection=det)
+    finite = np.isfinite(points).all(axis=1)
+    assert len(cloud.points) == cloud.n_total == int(finite.sum())
+    np.testing.assert_allclose(cloud.points, points[finite], atol=1e-3)
+    np.testing.assert_array_equal(cloud.window_id, wid[finite])
+    assert not cloud.subsampled
+    assert any("without coordinates (no return)" in note for note in cloud.notes)
+
+
 # --- 3D scene, rendered off screen --------------------------------------------------------
 
 pytest.importorskip("pyvista")
