@@ -355,7 +355,7 @@ def test_room_camera_faces_the_glass_and_shows_it(out_dir: Path) -> None:
 
 def test_room_view_cuts_away_what_stands_between_the_camera_and_the_windows(
         out_dir: Path) -> None:
-    from glasscore.viewer.scene import CEILING_CLEARANCE_M, room_view
+    from glasscore.viewer.framing import CEILING_CLEARANCE_M, room_view
 
     det = read_detection(out_dir)
     local = np.array([[5.0, 0.0, 0.5],    # the wall around the pane: kept
