@@ -34,15 +34,16 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-_LAYERS = ("cloud", "panes", "labels", "scanner", "frustums", "truth", "legend")
-_CAMERAS = ("room", "iso", "top", "scanner")
+_LAYERS = ("cloud", "panes", "labels", "scanner", "frustums", "truth", "stations", "legend")
+_CAMERAS = ("auto", "room", "street", "iso", "top", "scanner")
 
 DESCRIPTION = """\
 Show what 'glasscore detect' found, and why: the cloud (window points in the colour of
 their kind, the rest grey, shaded by depth), each window as a translucent pane with its
 id, kind and score, the scanner, optionally the candidates' frustums and the truth
-rectangles. Keys toggle layers: c cloud, g panes, i labels, o scanner, x frustums,
-h truth, k legend. --screenshot renders off screen to a PNG; --gallery writes a close-up
+rectangles, and the stations of a multi-station run or the path of a mobile one. Keys
+toggle layers: c cloud, g panes, i labels, o scanner, x frustums, h truth, m stations or
+path, k legend. --screenshot renders off screen to a PNG; --gallery writes a close-up
 of each window; --pipeline draws the method's 2D stages. The output folder is only
 read."""
 
@@ -71,10 +72,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="write the four 2D stages to this PNG")
     parser.add_argument("--crop", action="store_true",
                         help="zoom the pipeline panels to the candidates and truth")
-    parser.add_argument("--camera", choices=_CAMERAS, default="room",
-                        help="camera preset (default: room, from behind the scanner towards "
-                             "the wall with the most windows, with the ceiling and what "
-                             "stands behind the scanner cut away)")
+    parser.add_argument("--camera", choices=_CAMERAS, default="auto",
+                        help="camera preset (default: auto, room or street as the scan is "
+                             "found to be; room: from behind the scanner towards the wall "
+                             "with the most windows, the ceiling and what stands behind the "
+                             "scanner cut away; street: from the scanner towards the facade "
+                             "with the most windows, what lies behind it and the far returns "
+                             "left out)")
     parser.add_argument("--gallery", type=Path, metavar="DIR",
                         help="write one close-up per window into DIR (window_<id>.png): "
                              "the pane, its points, what lies behind it, its evidence")

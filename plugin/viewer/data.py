@@ -77,6 +77,18 @@ class TruthRegion:
 
 
 @dataclass(frozen=True)
+class ScanInfo:
+    """One entry of ``windows.json``'s ``scans``: a station, or a mobile run's slice.
+
+    ``scanner`` has shape (3,), metres, input coordinates: where the scan was seen from.
+    """
+
+    index: int
+    name: str
+    scanner: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
 class Detection:
     """The parts of ``windows.json`` the viewer draws.
 
@@ -109,6 +121,26 @@ class Detection:
     #: No scanner (preset facade): ``scanner`` is a viewpoint in front of the windows and
     #: there are no spherical images or candidate frustums.
     scanner_free: bool = False
+    #: The scans the windows come from (``scans``), those with a position, in file order.
+    scans: list[ScanInfo] = field(default_factory=list)
+    #: How several scans were told apart (``scans_by``): ``e57``, ``point_source_id``,
+    #: ``gps_time`` or ``trajectory`` (a mobile run); empty for a one-scan run.
+    scans_by: str = ""
+
+    @property
+    def mobile(self) -> bool:
+        """True for a mobile run: its scans are time slices along one trajectory."""
+        return self.scans_by == "trajectory" and len(self.scans) >= 2
+
+    def trajectory(self) -> NDArray[np.float64]:
+        """A mobile run's sensor path: its slices' positions in time order, shape (K, 3),
+        input coordinates (a slice's ``index`` counts time steps from the run's start)."""
+        order = sorted(self.scans, key=lambda scan: scan.index)
+        return np.array([scan.scanner for scan in order], dtype=np.float64).reshape(-1, 3)
+
+    def stations(self) -> list[ScanInfo]:
+        """The stations of a multi-station run (not a mobile run's slices), else none."""
+        return [] if self.mobile or len(self.scans) < 2 else list(self.scans)
 
 
 @dataclass(frozen=True)
@@ -225,6 +257,8 @@ def read_detection(out_dir: Path, /) -> Detection:
             )
             for c in doc["candidates"]
         ]
+        scans = _scans(doc.get("scans") or [], path)
+        scans_by = str(doc.get("scans_by") or "")
         scanner_free = doc["scanner"] is None
         if scanner_free:
             # the scanner-free method (preset facade): no scanner, no spherical image;
@@ -244,7 +278,27 @@ def read_detection(out_dir: Path, /) -> Detection:
                      preset=str(doc.get("preset", "")),
                      deg_per_px_el=None if deg_el == deg else deg_el,
                      az0_deg=az0, el0_deg=el0,
-                     scanner_free=scanner_free, method=_method(doc))
+                     scanner_free=scanner_free, method=_method(doc),
+                     scans=scans, scans_by=scans_by)
+
+
+def _scans(entries: Any, path: Path) -> list[ScanInfo]:
+    """The ``scans`` of a ``windows.json`` that carry a position (``scanner``)."""
+    if not isinstance(entries, list):
+        raise ViewerError(f"{path}: scans should be a list, got {type(entries).__name__}")
+    out = []
+    for k, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ViewerError(f"{path}: scans[{k}] should be an object, got "
+                              f"{type(entry).__name__}")
+        index = int(entry.get("index", k))
+        if entry.get("scanner") is None:
+            log.warning("%s: scan %d has no scanner position; not drawn", path, index)
+            continue
+        out.append(ScanInfo(index=index, name=str(entry.get("name", f"scan {index}")),
+                            scanner=_as_vec(entry["scanner"], (3,), f"scans[{k}].scanner",
+                                            path)))
+    return out
 
 
 def _method(doc: dict[str, Any]) -> str:

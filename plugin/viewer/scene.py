@@ -19,7 +19,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .data import Cloud, Detection, TruthRegion, ViewerError, pixel_to_direction, sample_polygon
-from .framing import RoomView, room_view, scanner_view_targets
+from .framing import (
+    Framing,
+    RoomView,
+    StreetView,
+    classify_frame,
+    room_view,
+    scanner_view_targets,
+    street_view,
+)
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +48,9 @@ OTHER_POINTS = (0.62, 0.62, 0.62)
 TRUTH_COLOUR = (1.0, 0.0, 1.0)
 OPENING_COLOUR = (1.0, 0.75, 0.8)
 SCANNER_COLOUR = (1.0, 0.84, 0.0)
+#: A multi-station run's stations, and a mobile run's path.
+STATION_COLOUR = (1.0, 0.45, 0.10)
+PATH_COLOUR = (0.30, 1.00, 0.45)
 FRUSTUM_COLOUR = (1.0, 1.0, 0.6)
 PANE_OPACITY = 0.45
 
@@ -51,10 +62,12 @@ LAYER_KEYS: dict[str, tuple[str, str]] = {
     "scanner": ("o", "scanner"),
     "frustums": ("x", "candidate frustums"),
     "truth": ("h", "truth rectangles"),
+    "stations": ("m", "stations / path"),
     "legend": ("k", "legend"),
 }
-CAMERAS = ("room", "iso", "top", "scanner")
-DEFAULT_CAMERA = "room"
+#: ``auto`` is ``room`` or ``street``, as :func:`~.framing.classify_frame` finds the scan.
+CAMERAS = ("auto", "room", "street", "iso", "top", "scanner")
+DEFAULT_CAMERA = "auto"
 #: The scanner's sphere at most this big: the room camera stands just behind it.
 SCANNER_RADIUS_M = 0.03
 
@@ -110,8 +123,12 @@ class Scene:
     detection: Detection
     layers: dict[str, list[Any]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: The camera the scene was built for (``auto`` resolved to ``room`` or ``street``).
     camera: str = DEFAULT_CAMERA
     room: RoomView | None = None
+    street: StreetView | None = None
+    #: Room or street, and the measures that decided it.
+    framing: Framing | None = None
     #: (layer, text, colour) of everything that may be listed in the legend; only the
     #: entries whose layer is shown are.
     legend_items: list[tuple[str, str, tuple[float, float, float]]] = field(
@@ -211,9 +228,12 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     show : dict of str to bool, optional
         Initial visibility by layer name; defaults show all but ``frustums``.
     camera : str
-        The camera the scene is meant for (:data:`CAMERAS`). ``room`` also cuts away
-        what stands between it and the windows (:class:`RoomView`); the legend lists
-        only what that camera shows.
+        The camera the scene is meant for (:data:`CAMERAS`). ``auto`` (the default) is
+        ``room`` or ``street`` as :func:`~.framing.classify_frame` finds the scan.
+        ``room`` also cuts away what stands between it and the windows
+        (:class:`~.framing.RoomView`), ``street`` what lies behind the scanner and the
+        far returns (:class:`~.framing.StreetView`); the legend lists only what that
+        camera shows.
     depth_cue : bool
         Other points lighter near the camera and darker far from it
         (:func:`depth_shaded`), so the room's depth reads in a still picture.
@@ -232,19 +252,28 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     origin = detection.scanner.copy()
     plotter = pv.Plotter(off_screen=off_screen, window_size=[int(size[0]), int(size[1])])
     plotter.set_background(BACKGROUND)
+    local = np.asarray(cloud.points, dtype=np.float64) - origin
+    window_id = cloud.window_id
+    framing = classify_frame(local)
+    if camera == "auto":
+        camera = framing.kind
     scene = Scene(plotter=plotter, origin=origin, detection=detection,
                   layers={name: [] for name in LAYER_KEYS}, notes=list(cloud.notes),
-                  camera=camera)
-
-    local = scene.to_local(cloud.points)
-    window_id = cloud.window_id
+                  camera=camera, framing=framing)
+    scene.notes.append(framing.describe())
+    view: RoomView | StreetView | None = None
     if camera == "room":
-        scene.room = room_view(detection, origin=origin)
-        keep = scene.room.keep(local)
-        if keep.any():
+        view = scene.room = room_view(detection, origin=origin)
+        cut = "behind the camera or above the windows"
+    elif camera == "street":
+        view = scene.street = street_view(detection, origin=origin)
+        cut = f"behind the scanner or farther than {view.keep_m:.0f} m"
+    if view is not None:
+        keep = view.keep(local)
+        if keep.any() and not keep.all():
             local, window_id = local[keep], window_id[keep]
-            scene.notes.append(f"room view: {int((~keep).sum()):,} points behind the camera "
-                               "or above the windows left out")
+            scene.notes.append(f"{camera} view: {int((~keep).sum()):,} points {cut} "
+                               "left out")
     extent = float(np.linalg.norm(np.ptp(local, axis=0))) if len(local) > 1 else 1.0
     extent = max(extent, 1.0)
 
@@ -254,7 +283,7 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     colours = np.empty((len(local), 3), dtype=np.uint8)
     colours[:] = np.round(np.array(OTHER_POINTS) * 255).astype(np.uint8)
     if depth_cue and len(local) > 1:
-        eye = scene.room.position if scene.room is not None else np.zeros(3)
+        eye = view.position if view is not None else np.zeros(3)
         colours[:] = depth_shaded(np.linalg.norm(local - eye, axis=1))[:, None]
     for wid, kind in kinds.items():
         colours[window_id == wid] = np.round(np.array(kind_colour(kind)) * 255)
@@ -322,6 +351,9 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
         if any(r.kind == "opening" for r in truth):
             scene.legend_items.append(("truth", "truth openings (not glass)", OPENING_COLOUR))
 
+    # a mobile run's path; a multi-station run's stations
+    _add_stations(scene, detection, radius_px=max(3.0 * point_size, 12.0))
+
     keys = "  ".join(f"{key}: {text}" for key, text in LAYER_KEYS.values())
     title = f"{len(detection.windows)} window(s), {len(cloud.points):,} points"
     plotter.add_text("\n".join([title, *scene.notes]), position="upper_left", font_size=10,
@@ -334,6 +366,39 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     scene.refresh_legend()
     scene.set_visible("legend", visible.get("legend", True))
     return scene
+
+
+def _add_stations(scene: Scene, detection: Detection, *, radius_px: float) -> None:
+    """Layer ``stations``: a mobile run's path (a polyline through its slices' positions
+    in time order, its start marked), or a marker and label per station of a
+    multi-station run. A one-scan run has neither."""
+    pv = import_pyvista()
+    plotter = scene.plotter
+    layer = scene.layers["stations"]
+    if detection.mobile:
+        path = scene.to_local(detection.trajectory())
+        polyline = pv.PolyData(path, lines=np.r_[len(path), np.arange(len(path))])
+        layer.append(plotter.add_mesh(polyline, color=PATH_COLOUR,
+                                      line_width=4, lighting=False, reset_camera=False))
+        layer.append(plotter.add_point_labels(
+            path[:1], ["start"], font_size=12, text_color="white", point_color=PATH_COLOUR,
+            point_size=radius_px, render_points_as_spheres=True, shape_opacity=0.4,
+            always_visible=True, reset_camera=False))
+        scene.legend_items.append(("stations", f"sensor path ({len(path)} slices)",
+                                   PATH_COLOUR))
+        return
+    stations = detection.stations()
+    if not stations:
+        return
+    where = scene.to_local(np.array([s.scanner for s in stations]))
+    layer.append(plotter.add_points(where, color=STATION_COLOUR, point_size=radius_px,
+                                    render_points_as_spheres=True, lighting=False,
+                                    reset_camera=False))
+    layer.append(plotter.add_point_labels(
+        where + np.array([0.0, 0.0, 0.3]), [s.name for s in stations], font_size=12,
+        text_color="white", shape_color=(0.0, 0.0, 0.0), shape_opacity=0.55,
+        show_points=False, always_visible=True, reset_camera=False))
+    scene.legend_items.append(("stations", f"stations ({len(stations)})", STATION_COLOUR))
 
 
 #: Depth cue: the grey of the nearest points, and of the farthest (0..255). Eye-dome
@@ -364,9 +429,12 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
 
     Parameters
     ----------
-    camera : {"room", "iso", "top", "scanner"}
-        ``room``: from just behind the scanner towards the wall with the most windows,
-        with what stands in between cut away (:class:`RoomView`); ``iso``: isometric
+    camera : {"auto", "room", "street", "iso", "top", "scanner"}
+        ``auto``: ``room`` or ``street``, the one the scene was built for (else as
+        :func:`~.framing.classify_frame` finds the scan); ``room``: from just behind
+        the scanner towards the wall with the most windows, with what stands in between
+        cut away (:class:`~.framing.RoomView`); ``street``: from the scanner towards the
+        facade with the most windows (:class:`~.framing.StreetView`); ``iso``: isometric
         over the whole scene; ``top``: looking down; ``scanner``: from the scanner
         towards the windows (or the cloud's centre when there are none).
     position, focal_point, up : ndarray of shape (3,), optional
@@ -380,10 +448,16 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
                               tuple(scene.to_local(focal_point)), tuple(up_v)]
         pl.reset_camera_clipping_range()
         return
-    if camera == "room":
-        view = scene.room or room_view(scene.detection, origin=scene.origin)
-        pl.camera_position = [tuple(view.position), tuple(view.focal_point), tuple(up_v)]
-        pl.camera.view_angle = view.view_angle
+    if camera == "auto":
+        camera = scene.camera if scene.camera in ("room", "street") else (
+            scene.framing.kind if scene.framing is not None else "room")
+    if camera in ("room", "street"):
+        framed: RoomView | StreetView = (
+            scene.room or room_view(scene.detection, origin=scene.origin) if camera == "room"
+            else scene.street or street_view(scene.detection, origin=scene.origin))
+        pl.camera_position = [tuple(framed.position), tuple(framed.focal_point),
+                              tuple(up_v)]
+        pl.camera.view_angle = framed.view_angle
     elif camera == "iso":
         pl.view_isometric()
     elif camera == "top":

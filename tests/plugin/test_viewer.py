@@ -420,6 +420,8 @@ def test_keys_toggle_layers(out_dir: Path) -> None:
         assert scene.is_visible("truth") and scene.is_visible("panes")
         iren = scene.plotter.iren.interactor
         for layer, (key, _) in LAYER_KEYS.items():
+            if not scene.layers[layer]:  # nothing to toggle (a one-scan run has no stations)
+                continue
             before = scene.is_visible(layer)
             iren.SetKeySym(key)
             iren.InvokeEvent("KeyPressEvent")
