@@ -19,6 +19,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .data import Cloud, Detection, TruthRegion, ViewerError, pixel_to_direction, sample_polygon
+from .framing import (
+    Framing,
+    RoomView,
+    StreetView,
+    classify_frame,
+    room_view,
+    scanner_view_targets,
+    street_view,
+)
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +48,9 @@ OTHER_POINTS = (0.62, 0.62, 0.62)
 TRUTH_COLOUR = (1.0, 0.0, 1.0)
 OPENING_COLOUR = (1.0, 0.75, 0.8)
 SCANNER_COLOUR = (1.0, 0.84, 0.0)
+#: A multi-station run's stations, and a mobile run's path.
+STATION_COLOUR = (1.0, 0.45, 0.10)
+PATH_COLOUR = (0.30, 1.00, 0.45)
 FRUSTUM_COLOUR = (1.0, 1.0, 0.6)
 PANE_OPACITY = 0.45
 
@@ -50,92 +62,19 @@ LAYER_KEYS: dict[str, tuple[str, str]] = {
     "scanner": ("o", "scanner"),
     "frustums": ("x", "candidate frustums"),
     "truth": ("h", "truth rectangles"),
+    "stations": ("m", "stations / path"),
     "legend": ("k", "legend"),
 }
-CAMERAS = ("room", "iso", "top", "scanner")
-DEFAULT_CAMERA = "room"
-#: The room camera: windows within this angle of its view share it, and it stands this
-#: share of their distance behind the scanner (at most ``ROOM_PULL_MAX_M``).
-ROOM_CONE_DEG = 50.0
-ROOM_PULL = 0.35
-ROOM_PULL_MAX_M = 2.5
-#: ... and leaves out what lies above the windows' tops by more than this (the ceiling).
-CEILING_CLEARANCE_M = 0.4
+#: ``auto`` is ``room`` or ``street``, as :func:`~.framing.classify_frame` finds the scan.
+CAMERAS = ("auto", "room", "street", "iso", "top", "scanner")
+DEFAULT_CAMERA = "auto"
 #: The scanner's sphere at most this big: the room camera stands just behind it.
 SCANNER_RADIUS_M = 0.03
-CAMERA_RISE_M = 0.4
 
 
 def kind_colour(kind: str, /) -> tuple[float, float, float]:
     """Colour of a window of ``kind`` (glass, mirror, opening), RGB in 0..1."""
     return KIND_COLOURS.get(kind, OTHER_KIND)
-
-
-@dataclass(frozen=True)
-class RoomView:
-    """The room camera (scene coordinates) and which points it leaves out.
-
-    It stands behind the scanner, faces the wall with the most windows and looks at
-    them; what lies behind the plane through the scanner across the view (the near
-    walls, the furniture at the camera's back) and above the windows (the ceiling) is
-    cut away, so nothing stands between the camera and the windows.
-    """
-
-    position: NDArray[np.float64]
-    focal_point: NDArray[np.float64]
-    view_angle: float
-    #: Unit view direction (horizontal) and the cut-off height above which points go.
-    direction: NDArray[np.float64]
-    ceiling: float
-
-    def keep(self, local: NDArray[np.float64], /) -> NDArray[np.bool_]:
-        """Points (scene coordinates) the view keeps."""
-        ahead = local[:, :2] @ self.direction[:2] >= -0.05
-        return ahead & (local[:, 2] <= self.ceiling)
-
-
-def room_view(detection: Detection, /, *, origin: NDArray[np.float64]) -> RoomView:
-    """The :class:`RoomView` for a detection whose scanner is at the scene's origin."""
-    centres = (np.array([w.center - origin for w in detection.windows])
-               if detection.windows else _scanner_view_targets(detection, origin=origin))
-    dist = np.linalg.norm(centres[:, :2], axis=1)
-    ok = dist > 1e-6
-    if not ok.any():  # everything straight above or below the scanner: look along +x
-        centres = np.vstack([centres, [[1.0, 0.0, 0.0]]])
-        dist, ok = np.r_[dist, 1.0], np.r_[ok, True]
-    unit = centres[ok, :2] / dist[ok, None]
-    # the glass, where there is any: the view is for it; else every window
-    any_glass = any(w.kind == "glass" for w in detection.windows)
-    areas = np.array([max(w.width_m * w.height_m, 0.1)
-                      * (1.0 if w.kind == "glass" or not any_glass else 0.0)
-                      for w in detection.windows] + [1.0] * (len(ok) - len(detection.windows)))
-    areas = areas[ok]
-    # the direction that has the most window area within the cone
-    cos_cone = np.cos(np.radians(ROOM_CONE_DEG))
-    support = (unit @ unit.T >= cos_cone) @ areas
-    best = int(np.argmax(support))
-    inside = (unit @ unit[best] >= cos_cone) & (areas > 0)
-    mean = (unit[inside] * areas[inside, None]).sum(axis=0)
-    direction = np.array([*(mean / max(np.linalg.norm(mean), 1e-12)), 0.0])
-    chosen = centres[ok][inside]
-    reach = float(np.median(dist[ok][inside]))
-    pull = min(ROOM_PULL * reach, ROOM_PULL_MAX_M)
-    height = float(np.mean(chosen[:, 2]))
-    # a little above the windows' middle: the scanner's marker shows below them
-    position = -pull * direction + np.array([0.0, 0.0, max(height, 0.0) + CAMERA_RISE_M])
-    focal = np.array([*(reach * direction[:2]), height])
-    # frame the chosen windows' corners from the camera
-    idx = [i for i in np.flatnonzero(ok)[inside] if i < len(detection.windows)]
-    corners = (np.concatenate([detection.windows[i].corners - origin for i in idx])
-               if idx else chosen)
-    rays = corners - position
-    view = (focal - position) / np.linalg.norm(focal - position)
-    cosines = rays @ view / np.maximum(np.linalg.norm(rays, axis=1), 1e-12)
-    half = float(np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0))).max())
-    ceiling = float(corners[:, 2].max()) + CEILING_CLEARANCE_M
-    return RoomView(position=position, focal_point=focal,
-                    view_angle=float(np.clip(2.3 * half + 8.0, 45.0, 110.0)),
-                    direction=direction, ceiling=ceiling)
 
 
 def window_colour(window_id: int, /) -> tuple[float, float, float]:
@@ -184,8 +123,12 @@ class Scene:
     detection: Detection
     layers: dict[str, list[Any]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: The camera the scene was built for (``auto`` resolved to ``room`` or ``street``).
     camera: str = DEFAULT_CAMERA
     room: RoomView | None = None
+    street: StreetView | None = None
+    #: Room or street, and the measures that decided it.
+    framing: Framing | None = None
     #: (layer, text, colour) of everything that may be listed in the legend; only the
     #: entries whose layer is shown are.
     legend_items: list[tuple[str, str, tuple[float, float, float]]] = field(
@@ -285,9 +228,12 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     show : dict of str to bool, optional
         Initial visibility by layer name; defaults show all but ``frustums``.
     camera : str
-        The camera the scene is meant for (:data:`CAMERAS`). ``room`` also cuts away
-        what stands between it and the windows (:class:`RoomView`); the legend lists
-        only what that camera shows.
+        The camera the scene is meant for (:data:`CAMERAS`). ``auto`` (the default) is
+        ``room`` or ``street`` as :func:`~.framing.classify_frame` finds the scan.
+        ``room`` also cuts away what stands between it and the windows
+        (:class:`~.framing.RoomView`), ``street`` what lies behind the scanner and the
+        far returns (:class:`~.framing.StreetView`); the legend lists only what that
+        camera shows.
     depth_cue : bool
         Other points lighter near the camera and darker far from it
         (:func:`depth_shaded`), so the room's depth reads in a still picture.
@@ -306,19 +252,28 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     origin = detection.scanner.copy()
     plotter = pv.Plotter(off_screen=off_screen, window_size=[int(size[0]), int(size[1])])
     plotter.set_background(BACKGROUND)
+    local = np.asarray(cloud.points, dtype=np.float64) - origin
+    window_id = cloud.window_id
+    framing = classify_frame(local)
+    if camera == "auto":
+        camera = framing.kind
     scene = Scene(plotter=plotter, origin=origin, detection=detection,
                   layers={name: [] for name in LAYER_KEYS}, notes=list(cloud.notes),
-                  camera=camera)
-
-    local = scene.to_local(cloud.points)
-    window_id = cloud.window_id
+                  camera=camera, framing=framing)
+    scene.notes.append(framing.describe())
+    view: RoomView | StreetView | None = None
     if camera == "room":
-        scene.room = room_view(detection, origin=origin)
-        keep = scene.room.keep(local)
-        if keep.any():
+        view = scene.room = room_view(detection, origin=origin)
+        cut = "behind the camera or above the windows"
+    elif camera == "street":
+        view = scene.street = street_view(detection, origin=origin)
+        cut = f"behind the scanner or farther than {view.keep_m:.0f} m"
+    if view is not None:
+        keep = view.keep(local)
+        if keep.any() and not keep.all():
             local, window_id = local[keep], window_id[keep]
-            scene.notes.append(f"room view: {int((~keep).sum()):,} points behind the camera "
-                               "or above the windows left out")
+            scene.notes.append(f"{camera} view: {int((~keep).sum()):,} points {cut} "
+                               "left out")
     extent = float(np.linalg.norm(np.ptp(local, axis=0))) if len(local) > 1 else 1.0
     extent = max(extent, 1.0)
 
@@ -328,7 +283,7 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     colours = np.empty((len(local), 3), dtype=np.uint8)
     colours[:] = np.round(np.array(OTHER_POINTS) * 255).astype(np.uint8)
     if depth_cue and len(local) > 1:
-        eye = scene.room.position if scene.room is not None else np.zeros(3)
+        eye = view.position if view is not None else np.zeros(3)
         colours[:] = depth_shaded(np.linalg.norm(local - eye, axis=1))[:, None]
     for wid, kind in kinds.items():
         colours[window_id == wid] = np.round(np.array(kind_colour(kind)) * 255)
@@ -396,6 +351,9 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
         if any(r.kind == "opening" for r in truth):
             scene.legend_items.append(("truth", "truth openings (not glass)", OPENING_COLOUR))
 
+    # a mobile run's path; a multi-station run's stations
+    _add_stations(scene, detection, radius_px=max(3.0 * point_size, 12.0))
+
     keys = "  ".join(f"{key}: {text}" for key, text in LAYER_KEYS.values())
     title = f"{len(detection.windows)} window(s), {len(cloud.points):,} points"
     plotter.add_text("\n".join([title, *scene.notes]), position="upper_left", font_size=10,
@@ -408,6 +366,39 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     scene.refresh_legend()
     scene.set_visible("legend", visible.get("legend", True))
     return scene
+
+
+def _add_stations(scene: Scene, detection: Detection, *, radius_px: float) -> None:
+    """Layer ``stations``: a mobile run's path (a polyline through its slices' positions
+    in time order, its start marked), or a marker and label per station of a
+    multi-station run. A one-scan run has neither."""
+    pv = import_pyvista()
+    plotter = scene.plotter
+    layer = scene.layers["stations"]
+    if detection.mobile:
+        path = scene.to_local(detection.trajectory())
+        polyline = pv.PolyData(path, lines=np.r_[len(path), np.arange(len(path))])
+        layer.append(plotter.add_mesh(polyline, color=PATH_COLOUR,
+                                      line_width=4, lighting=False, reset_camera=False))
+        layer.append(plotter.add_point_labels(
+            path[:1], ["start"], font_size=12, text_color="white", point_color=PATH_COLOUR,
+            point_size=radius_px, render_points_as_spheres=True, shape_opacity=0.4,
+            always_visible=True, reset_camera=False))
+        scene.legend_items.append(("stations", f"sensor path ({len(path)} slices)",
+                                   PATH_COLOUR))
+        return
+    stations = detection.stations()
+    if not stations:
+        return
+    where = scene.to_local(np.array([s.scanner for s in stations]))
+    layer.append(plotter.add_points(where, color=STATION_COLOUR, point_size=radius_px,
+                                    render_points_as_spheres=True, lighting=False,
+                                    reset_camera=False))
+    layer.append(plotter.add_point_labels(
+        where + np.array([0.0, 0.0, 0.3]), [s.name for s in stations], font_size=12,
+        text_color="white", shape_color=(0.0, 0.0, 0.0), shape_opacity=0.55,
+        show_points=False, always_visible=True, reset_camera=False))
+    scene.legend_items.append(("stations", f"stations ({len(stations)})", STATION_COLOUR))
 
 
 #: Depth cue: the grey of the nearest points, and of the farthest (0..255). Eye-dome
@@ -438,9 +429,12 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
 
     Parameters
     ----------
-    camera : {"room", "iso", "top", "scanner"}
-        ``room``: from just behind the scanner towards the wall with the most windows,
-        with what stands in between cut away (:class:`RoomView`); ``iso``: isometric
+    camera : {"auto", "room", "street", "iso", "top", "scanner"}
+        ``auto``: ``room`` or ``street``, the one the scene was built for (else as
+        :func:`~.framing.classify_frame` finds the scan); ``room``: from just behind
+        the scanner towards the wall with the most windows, with what stands in between
+        cut away (:class:`~.framing.RoomView`); ``street``: from the scanner towards the
+        facade with the most windows (:class:`~.framing.StreetView`); ``iso``: isometric
         over the whole scene; ``top``: looking down; ``scanner``: from the scanner
         towards the windows (or the cloud's centre when there are none).
     position, focal_point, up : ndarray of shape (3,), optional
@@ -454,16 +448,22 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
                               tuple(scene.to_local(focal_point)), tuple(up_v)]
         pl.reset_camera_clipping_range()
         return
-    if camera == "room":
-        view = scene.room or room_view(scene.detection, origin=scene.origin)
-        pl.camera_position = [tuple(view.position), tuple(view.focal_point), tuple(up_v)]
-        pl.camera.view_angle = view.view_angle
+    if camera == "auto":
+        camera = scene.camera if scene.camera in ("room", "street") else (
+            scene.framing.kind if scene.framing is not None else "room")
+    if camera in ("room", "street"):
+        framed: RoomView | StreetView = (
+            scene.room or room_view(scene.detection, origin=scene.origin) if camera == "room"
+            else scene.street or street_view(scene.detection, origin=scene.origin))
+        pl.camera_position = [tuple(framed.position), tuple(framed.focal_point),
+                              tuple(up_v)]
+        pl.camera.view_angle = framed.view_angle
     elif camera == "iso":
         pl.view_isometric()
     elif camera == "top":
         pl.view_xy()
     elif camera == "scanner":
-        pts = _scanner_view_targets(scene.detection, origin=scene.origin)
+        pts = scanner_view_targets(scene.detection, origin=scene.origin)
         focus = pts.mean(axis=0)
         if np.linalg.norm(focus) < 1e-9:
             focus = np.array([1.0, 0.0, 0.0])
@@ -477,25 +477,6 @@ def set_camera(scene: Scene, /, *, camera: str = DEFAULT_CAMERA,
     else:
         raise ViewerError(f"unknown camera {camera!r}; expected one of {', '.join(CAMERAS)}")
     pl.reset_camera_clipping_range()
-
-
-def _scanner_view_targets(detection: Detection, *,
-                          origin: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Scene points the scanner camera should frame: the windows' corners, else the
-    accepted (else all) candidates' bbox corners at 10 m, else a point ahead on +x."""
-    if detection.windows:
-        return np.concatenate([w.corners - origin for w in detection.windows])
-    cands = [c for c in detection.candidates if c.accepted] or detection.candidates
-    if cands:
-        box = np.array([[c0, r0, c1, r1] for c0, r0, c1, r1 in (c.bbox_px for c in cands)],
-                       dtype=np.float64)
-        cols = np.concatenate([box[:, 0], box[:, 2], box[:, 2], box[:, 0]])
-        rows = np.concatenate([box[:, 1], box[:, 1], box[:, 3], box[:, 3]])
-        return detection.scanner - origin + 10.0 * pixel_to_direction(
-            cols, rows, deg_per_px=detection.deg_per_px,
-            deg_el=detection.deg_per_px_el, az0_deg=detection.az0_deg,
-            el0_deg=detection.el0_deg)
-    return np.array([[10.0, 0.0, 0.0]])
 
 
 def world_to_pixel(scene: Scene, points: NDArray[np.float64], /) -> NDArray[np.float64]:
