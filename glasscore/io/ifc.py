@@ -85,6 +85,8 @@ PSET_NAME = "Glasscore_Detection"
 #: The IFC class of each ``kind``.
 CLASS_OF_KIND = {"glass": "IfcWindow", "opening": "IfcOpeningElement",
                  "mirror": "IfcCovering"}
+#: The ``ObjectType`` of a mirror's ``IfcCovering`` (what a model reader looks for).
+MIRROR_OBJECT_TYPE = "MIRROR"
 
 _CRS_PATTERN = re.compile(r"^([A-Za-z][A-Za-z0-9_-]*):(\d+)$")
 
@@ -178,6 +180,102 @@ def pane_frame(window: Window, /) -> tuple[NDArray[np.float64], float, float]:
     return m, float(u.max() - u.min()), float(v.max() - v.min())
 
 
+def new_model(*, name: str, file_name: str, description: str, storey_description: str,
+              placement: NDArray[np.float64] | None = None) -> tuple[Any, Any, Any]:
+    """An empty IFC4 model as this module's docstring describes it: the header, an
+    ``IfcProject`` with SI units (metres, square and cubic metres, radians), the body
+    context, and IfcSite > IfcBuilding > one IfcBuildingStorey (elevation 0), each
+    placed at ``placement`` (a 4 x 4 matrix; default the identity).
+
+    Returns
+    -------
+    (ifcopenshell.file, body context, storey)
+    """
+    require_ifcopenshell()
+    import ifcopenshell.api.aggregate
+    import ifcopenshell.api.context
+    import ifcopenshell.api.geometry
+    import ifcopenshell.api.project
+    import ifcopenshell.api.root
+    import ifcopenshell.api.unit
+
+    api = ifcopenshell.api
+    f = api.project.create_file(version="IFC4")
+    f.header.file_name.name = file_name
+    f.header.file_name.originating_system = "glasscore"
+    f.header.file_name.authorization = ""
+    project = api.root.create_entity(f, ifc_class="IfcProject", name=name)
+    project.Description = description
+    api.unit.assign_unit(f, units=[api.unit.add_si_unit(f, unit_type=t) for t in
+                                   ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT", "PLANEANGLEUNIT")])
+    model = api.context.add_context(f, context_type="Model")
+    body = api.context.add_context(f, context_type="Model", context_identifier="Body",
+                                   target_view="MODEL_VIEW", parent=model)
+    site = api.root.create_entity(f, ifc_class="IfcSite", name="Site")
+    building = api.root.create_entity(f, ifc_class="IfcBuilding", name="Building")
+    storey = api.root.create_entity(f, ifc_class="IfcBuildingStorey", name="Storey")
+    storey.Description = storey_description
+    storey.Elevation = 0.0
+    api.aggregate.assign_object(f, products=[site], relating_object=project)
+    api.aggregate.assign_object(f, products=[building], relating_object=site)
+    api.aggregate.assign_object(f, products=[storey], relating_object=building)
+    at = np.eye(4) if placement is None else np.asarray(placement, dtype=np.float64)
+    for product in (site, building, storey):
+        api.geometry.edit_object_placement(f, product=product, matrix=at.copy())
+    return f, body, storey
+
+
+def georeference(f: Any, /, *, crs: str, origin: Sequence[float],
+                 x_axis: Sequence[float] = (1.0, 0.0), crs_description: str | None = None
+                 ) -> None:
+    """``IfcMapConversion`` of model ``f`` onto the ``IfcProjectedCRS`` named ``crs`` (map
+    unit metres): ``map = origin + R * model``, ``R`` the rotation about z that takes
+    the model's x axis to ``x_axis`` (its abscissa and ordinate on the map), scale 1."""
+    import ifcopenshell.api.georeference
+
+    api = ifcopenshell.api
+    api.georeference.add_georeferencing(f, ifc_class="IfcMapConversion", name=crs)
+    projected: dict[str, Any] = {"Name": crs, "MapUnit": _length_unit(f)}
+    if crs_description is not None:
+        projected["Description"] = crs_description
+    api.georeference.edit_georeferencing(
+        f, projected_crs=projected,
+        coordinate_operation={"Eastings": float(origin[0]), "Northings": float(origin[1]),
+                              "OrthogonalHeight": float(origin[2]),
+                              "XAxisAbscissa": float(x_axis[0]),
+                              "XAxisOrdinate": float(x_axis[1]), "Scale": 1.0})
+
+
+def add_extruded_rect(f: Any, body: Any, element: Any, /, *, width: float, height: float,
+                  depth: float) -> Any:
+    """Give ``element`` the body of a rectangle ``width`` x ``height`` (metres) in its
+    placement's x/z plane, centred on its origin, swept from there ``depth`` metres along
+    its y (into the wall, for a window): an ``IfcExtrudedAreaSolid`` of an
+    ``IfcRectangleProfileDef``. Returns the representation."""
+    import ifcopenshell.api.geometry
+    import ifcopenshell.api.profile
+
+    api = ifcopenshell.api
+    profile = api.profile.add_parameterized_profile(f, ifc_class="IfcRectangleProfileDef")
+    profile.XDim, profile.YDim = width, height
+    shape = api.geometry.add_profile_representation(
+        f, context=body, profile=profile, depth=depth, cardinal_point=5,
+        placement_zx_axes=((0.0, 1.0, 0.0), (1.0, 0.0, 0.0)))
+    api.geometry.assign_representation(f, product=element, representation=shape)
+    return shape
+
+
+def new_mirror(f: Any, /, *, name: str) -> Any:
+    """A mirror: an ``IfcCovering`` (``USERDEFINED``, ``ObjectType`` MIRROR), the finish
+    on part of a wall (module docstring)."""
+    import ifcopenshell.api.root
+
+    element = ifcopenshell.api.root.create_entity(f, ifc_class="IfcCovering", name=name,
+                                                  predefined_type="USERDEFINED")
+    element.ObjectType = MIRROR_OBJECT_TYPE
+    return element
+
+
 def windows_ifc(windows: Sequence[Window], /, *, seen_from: Mapping[int, Sequence[int]]
                 | None = None, crs: str | None = None, name: str = "glasscore") -> Any:
     """The IFC4 model of ``windows`` (see the module docstring), an ``ifcopenshell.file``.
@@ -201,73 +299,32 @@ def windows_ifc(windows: Sequence[Window], /, *, seen_from: Mapping[int, Sequenc
         If IfcOpenShell is not installed, or a window's kind has no IFC class.
     """
     require_ifcopenshell()
-    import ifcopenshell.api.aggregate
-    import ifcopenshell.api.context
-    import ifcopenshell.api.feature
-    import ifcopenshell.api.geometry
-    import ifcopenshell.api.georeference
-    import ifcopenshell.api.profile
-    import ifcopenshell.api.project
     import ifcopenshell.api.pset
-    import ifcopenshell.api.root
-    import ifcopenshell.api.spatial
-    import ifcopenshell.api.unit
 
     api = ifcopenshell.api
     unknown = sorted({w.kind for w in windows} - set(CLASS_OF_KIND))
     if unknown:
         raise OutputError(f"windows of kind {', '.join(map(repr, unknown))} have no IFC "
                           f"class; expected {', '.join(CLASS_OF_KIND)}")
-    f = api.project.create_file(version="IFC4")
-    f.header.file_name.name = IFC_NAME
-    f.header.file_name.originating_system = "glasscore"
-    f.header.file_name.authorization = ""
-    project = api.root.create_entity(f, ifc_class="IfcProject", name=name)
-    project.Description = "windows found in a laser scan by glasscore"
-    api.unit.assign_unit(f, units=[api.unit.add_si_unit(f, unit_type=t) for t in
-                                   ("LENGTHUNIT", "AREAUNIT", "VOLUMEUNIT", "PLANEANGLEUNIT")])
-    model = api.context.add_context(f, context_type="Model")
-    body = api.context.add_context(f, context_type="Model", context_identifier="Body",
-                                   target_view="MODEL_VIEW", parent=model)
-    site = api.root.create_entity(f, ifc_class="IfcSite", name="Site")
-    building = api.root.create_entity(f, ifc_class="IfcBuilding", name="Building")
-    storey = api.root.create_entity(f, ifc_class="IfcBuildingStorey", name="Storey")
-    storey.Description = "every window found; the detection does not tell storeys apart"
-    storey.Elevation = 0.0
-    api.aggregate.assign_object(f, products=[site], relating_object=project)
-    api.aggregate.assign_object(f, products=[building], relating_object=site)
-    api.aggregate.assign_object(f, products=[storey], relating_object=building)
-
     origin = local_origin(windows)
     # With a coordinate system the model is relative to the origin and the map
     # conversion adds it back; without one the site stands at the origin.
     shift = origin if crs is not None else np.zeros(3)
     site_at = np.eye(4)
     site_at[:3, 3] = origin - shift
-    for product in (site, building, storey):
-        api.geometry.edit_object_placement(f, product=product, matrix=site_at.copy())
+    f, body, storey = new_model(
+        name=name, file_name=IFC_NAME, description="windows found in a laser scan by glasscore",
+        storey_description="every window found; the detection does not tell storeys apart",
+        placement=site_at)
     if crs is not None:
-        api.georeference.add_georeferencing(f, ifc_class="IfcMapConversion", name=crs)
-        api.georeference.edit_georeferencing(
-            f, projected_crs={"Name": crs, "MapUnit": _length_unit(f)},
-            coordinate_operation={"Eastings": float(origin[0]),
-                                  "Northings": float(origin[1]),
-                                  "OrthogonalHeight": float(origin[2]),
-                                  "XAxisAbscissa": 1.0, "XAxisOrdinate": 0.0,
-                                  "Scale": 1.0})
+        georeference(f, crs=crs, origin=origin)
 
     for w in windows:
         frame, width, height = pane_frame(w)
         frame[:3, 3] -= shift
         element = _element(f, w, storey, frame, width=width, height=height)
-        profile = api.profile.add_parameterized_profile(f, ifc_class="IfcRectangleProfileDef")
-        profile.XDim, profile.YDim = width, height
-        # The profile in the element's x/z plane, swept along y (into the wall): the
-        # face at y = 0 is the detected rectangle.
-        shape = api.geometry.add_profile_representation(
-            f, context=body, profile=profile, depth=PANE_THICKNESS_M, cardinal_point=5,
-            placement_zx_axes=((0.0, 1.0, 0.0), (1.0, 0.0, 0.0)))
-        api.geometry.assign_representation(f, product=element, representation=shape)
+        # the face at y = 0 is the detected rectangle
+        add_extruded_rect(f, body, element, width=width, height=height, depth=PANE_THICKNESS_M)
         detection_pset(f, element, w, seen_from=None if seen_from is None
                         else seen_from.get(w.id))
         if w.kind == "glass":
@@ -293,9 +350,7 @@ def _element(f: Any, w: Window, storey: Any, frame: NDArray[np.float64], *, widt
                                          predefined_type="NOTDEFINED")
         element.OverallWidth, element.OverallHeight = width, height
     elif w.kind == "mirror":
-        element = api.root.create_entity(f, ifc_class=ifc_class, name=label,
-                                         predefined_type="USERDEFINED")
-        element.ObjectType = "MIRROR"
+        element = new_mirror(f, name=label)
     else:
         element = api.root.create_entity(f, ifc_class=ifc_class, name=label,
                                          predefined_type="OPENING")
