@@ -19,6 +19,9 @@ Kinds (as ``regions.json`` has them, :mod:`glasscore.evaluation.truth`):
   for the reason ``opening``.
 - ``IfcCovering`` with ``ObjectType`` MIRROR (as ``windows.ifc`` writes mirrors):
   ``mirror``.
+- ``IfcOpeningElement`` of type ``OPENING`` that nothing fills (an open passage; the
+  simulator's scene models write open doorways so, and ``windows.ifc`` the openings
+  found): ``opening``. The openings a window or door fills are that element's.
 
 The regions carry no points: point-level scores are not computed against a model.
 """
@@ -110,6 +113,9 @@ def load_ifc_truth(path: str | Path, /, *, scanner: ArrayLike | None = None,
     for e in f.by_type("IfcCovering"):
         if (e.ObjectType or "").upper() == "MIRROR":
             kinds[e.id()] = "mirror"
+    for e in f.by_type("IfcOpeningElement"):
+        if e.PredefinedType == "OPENING" and not e.HasFillings:
+            kinds[e.id()] = "opening"
     elements = [f.by_id(i) for i in sorted(kinds)]
     boxes = element_boxes(f, elements)
     if len(boxes) < len(elements):
