@@ -16,6 +16,12 @@ Layout::
                               ``id - 1`` of the pane the ray met first, -1 none):
                               the truth for point-level scores of glass and ghost points
                               (:func:`load_point_truth`)
+    DIR/truth/model.ifc       the scene as an IFC4 building model: walls, slabs, a window,
+                              door or mirror per region, the open passages, in the
+                              scan's world frame through IfcMapConversion
+                              (:mod:`.ifc_scene`); written only where IfcOpenShell
+                              (``glasscore[ifc]``) can be imported: without it the folder
+                              is the same but for this file
 
 Everything is written into a temporary folder beside ``DIR`` and renamed into place at
 the end; a non-empty ``DIR`` is only replaced with ``overwrite=True``.
@@ -39,6 +45,7 @@ from numpy.typing import NDArray
 from glasscore.errors import OutputError
 from glasscore.io import atomic_path
 
+from .ifc_scene import MODEL_FILE, write_scene_ifc
 from .model import Scene
 from .physics import PhysicsParams, preset_name, resolve_physics
 from .raycast import RayGrid, ScanPattern
@@ -124,6 +131,8 @@ def write_scene_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
     Returns
     -------
     SceneFolder
+        With ``paths["model"]``, ``truth/model.ifc``, where IfcOpenShell is installed
+        (without it no model is written and the rest of the folder is the same).
     """
     out = Path(out_dir)
     phys = resolve_physics(physics)
@@ -132,7 +141,24 @@ def write_scene_folder(scene: Scene, out_dir: str | os.PathLike[str], /, *,
     with staged_folder(out, overwrite=overwrite) as tmp:
         result = _write_into(scene, tmp, grid=grid, physics=phys, preset=preset, seed=seed,
                              progress=progress, compress=compress)
+        result = _with_model(scene, tmp, result)
     return moved(result, tmp, out)
+
+
+def _with_model(scene: Scene, folder: Path, result: SceneFolder, /) -> SceneFolder:
+    """``result`` and ``truth/model.ifc`` (:mod:`.ifc_scene`; the panes too few points
+    show are left out, as ``regions.json`` lists them unseen), where IfcOpenShell can be
+    imported; else ``result`` as it is."""
+    try:
+        import ifcopenshell.api  # noqa: F401
+    except ImportError as exc:
+        log.info("%s: IfcOpenShell cannot be imported (%s), so no truth/%s is written "
+                 "(pip install 'glasscore[ifc]')", scene.name, exc, MODEL_FILE)
+        return result
+    unseen = [k for k, n in enumerate(result.region_points) if n < MIN_CUT_POINTS]
+    path = write_scene_ifc(scene, folder / "truth" / MODEL_FILE, leave_out=unseen)
+    return SceneFolder({**result.paths, "model": path}, result.n_points,
+                       result.region_points)
 
 
 @contextmanager
