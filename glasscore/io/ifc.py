@@ -225,7 +225,7 @@ def new_model(*, name: str, file_name: str, description: str, storey_description
     return f, body, storey
 
 
-def georeference(f: Any, /, *, crs: str, origin: Sequence[float],
+def georeference(f: Any, /, *, crs: str, origin: Sequence[float] | NDArray[np.float64],
                  x_axis: Sequence[float] = (1.0, 0.0), crs_description: str | None = None
                  ) -> None:
     """``IfcMapConversion`` of model ``f`` onto the ``IfcProjectedCRS`` named ``crs`` (map

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,7 @@ from glasscore.evaluation.simulate.ifc_scene import (
     write_folder_model,
 )
 from glasscore.evaluation.truth import KIND_CLASS
-from tests.glasscore.ifc_models import window_entry, write_detections
+from tests.glasscore.ifc_models import validation_errors, window_entry, write_detections
 
 ifcopenshell = pytest.importorskip("ifcopenshell")
 ifc_geom = pytest.importorskip("ifcopenshell.geom")
@@ -59,18 +58,12 @@ def _regions(d: Path) -> dict[str, Any]:
     return json.loads((d / "truth" / "regions.json").read_text(encoding="utf-8"))
 
 
-def _errors(path: Path) -> list[dict[str, Any]]:
-    logger = ifc_validate.json_logger()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ResourceWarning)
-        ifc_validate.validate(str(path), logger, express_rules=True)
-    return [s for s in logger.statements if s["level"] == "error"]
 
 
 @pytest.mark.parametrize("key", SCENES)
 def test_the_model_is_valid_ifc4_in_metres(folders: dict[str, Path], key: str):
     path = folders[key] / "truth" / MODEL_FILE
-    assert _errors(path) == []
+    assert validation_errors(path) == []
     f = ifcopenshell.open(str(path))
     assert f.schema == "IFC4"
     (unit,) = [u for u in f.by_type("IfcSIUnit") if u.UnitType == "LENGTHUNIT"]

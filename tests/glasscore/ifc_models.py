@@ -173,3 +173,18 @@ def write_detections(out_dir: Path, windows: list[dict[str, Any]], *,
            "candidates": [], "windows": windows}
     (out_dir / "windows.json").write_text(json.dumps(doc, indent=1), encoding="utf-8")
     return out_dir
+
+
+def validation_errors(path: Path) -> list[dict[str, Any]]:
+    """What IfcOpenShell's validator finds wrong in the model in ``path``: the schema
+    (types, cardinalities, inverses) and the EXPRESS rules (WHERE rules, functions)."""
+    import warnings
+
+    import ifcopenshell.validate
+
+    logger = ifcopenshell.validate.json_logger()
+    with warnings.catch_warnings():
+        # its rule runner reads each compiled rule file with open(fn).read(), unclosed
+        warnings.simplefilter("ignore", ResourceWarning)
+        ifcopenshell.validate.validate(str(path), logger, express_rules=True)
+    return [s for s in logger.statements if s["level"] == "error"]

@@ -8,7 +8,6 @@ import builtins
 import json
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +27,7 @@ from glasscore.io.ifc import (
 )
 from glasscore.io.las import las_crs_name
 from glasscore.result import Window
+from tests.glasscore.ifc_models import validation_errors
 from tests.glasscore.synthetic import scan_hole_room
 
 ifcopenshell = pytest.importorskip("ifcopenshell")
@@ -72,15 +72,6 @@ def _three_kinds(origin: tuple[float, float, float]) -> list[Window]:
             _window(4, "glass", tuple(o + [6.0, 1.0, 2.5]), tilt_deg=35)]
 
 
-def _errors(path: Path) -> list[dict[str, Any]]:
-    """What IfcOpenShell's validator finds wrong: the schema (types, cardinalities,
-    inverses) and the EXPRESS rules (WHERE rules, functions)."""
-    logger = ifc_validate.json_logger()
-    with warnings.catch_warnings():
-        # its rule runner reads each compiled rule file with open(fn).read(), unclosed
-        warnings.simplefilter("ignore", ResourceWarning)
-        ifc_validate.validate(str(path), logger, express_rules=True)
-    return [s for s in logger.statements if s["level"] == "error"]
 
 
 def _map_offset(model: Any) -> tuple[np.ndarray, np.ndarray, float]:
@@ -141,7 +132,7 @@ def _elements(model: Any) -> dict[int, Any]:
 def test_the_model_is_valid_ifc4(tmp_path: Path, origin, crs):
     path = write_ifc(tmp_path / "windows.ifc", _three_kinds(origin), crs=crs,
                      seen_from={1: [0, 2]})
-    assert _errors(path) == []
+    assert validation_errors(path) == []
     model = ifcopenshell.open(str(path))
     assert model.schema == "IFC4"
     (unit,) = [u for u in model.by_type("IfcSIUnit") if u.UnitType == "LENGTHUNIT"]
@@ -311,7 +302,7 @@ def test_detect_ifc_on_the_bundled_corridor(corridor_run: Path, capsys):
     doc = json.loads((corridor_run / "windows.json").read_text())
     assert "write_ifc" in doc["timings_s"]
     model = ifcopenshell.open(str(corridor_run / "windows.ifc"))
-    assert _errors(corridor_run / "windows.ifc") == []
+    assert validation_errors(corridor_run / "windows.ifc") == []
     found = _elements(model)
     assert sorted(found) == [w["id"] for w in doc["windows"]]
     assert {w["kind"] for w in doc["windows"]} >= {"glass", "opening"}
@@ -412,7 +403,7 @@ def test_stations_export_their_fused_windows(tmp_path: Path):
     doc = json.loads((out / "windows.json").read_text())
     assert doc["windows"] and "write_ifc" in doc["timings_s"]
     model = ifcopenshell.open(str(out / "windows.ifc"))
-    assert _errors(out / "windows.ifc") == []
+    assert validation_errors(out / "windows.ifc") == []
     found = _elements(model)
     assert sorted(found) == [w["id"] for w in doc["windows"]]
     for w in doc["windows"]:

@@ -4,7 +4,6 @@ them, windows the model has left alone, the input untouched, bad input refused."
 from __future__ import annotations
 
 import hashlib
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +16,7 @@ from tests.glasscore.ifc_models import (
     EXISTING,
     NEW,
     build_model,
+    validation_errors,
     window_entry,
     write_detections,
 )
@@ -28,12 +28,6 @@ ifc_validate = pytest.importorskip("ifcopenshell.validate")
 GRID = (85000.0, 445000.0, 2.0)  # a national grid's size (the Dutch RD, metres)
 
 
-def _errors(path: Path) -> list[dict[str, Any]]:
-    logger = ifc_validate.json_logger()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ResourceWarning)
-        ifc_validate.validate(str(path), logger, express_rules=True)
-    return [s for s in logger.statements if s["level"] == "error"]
 
 
 def _world(element: Any) -> np.ndarray:
@@ -63,7 +57,7 @@ def test_one_new_window_voids_the_right_wall(scene, tmp_path: Path, capsys):
     out = tmp_path / "with_windows.ifc"
     assert _add(model, det, out) == 0
     assert "already IfcWindow 'Window A1'" in capsys.readouterr().out
-    assert _errors(out) == []
+    assert validation_errors(out) == []
     before, after = ifcopenshell.open(str(model)), ifcopenshell.open(str(out))
     assert len(after.by_type("IfcWindow")) == len(before.by_type("IfcWindow")) + 1
     (window,) = _by_tag(after, "IfcWindow", "2")
@@ -160,7 +154,7 @@ def test_other_kinds_in_a_wall(tmp_path: Path, kind: str, cls: str):
     else:
         assert element.ObjectType == "MIRROR"
         assert element.CoversElements[0].RelatingBuildingElement.Name == "Wall B"
-    assert _errors(out) == []
+    assert validation_errors(out) == []
 
 
 def _not_ifc(tmp_path: Path) -> list[str]:
