@@ -11,3 +11,9 @@ $PY -m evaluation.simulate office --seed 1 --step 0.25 --out sample_data/office 
 $PY -m evaluation.simulate hall --seed 1 --step 0.25 --out sample_data/hall --overwrite
 $PY -m evaluation.simulate corridor --seed 1 --step 0.3 --origin 85000 445000 2.5 --rotation-deg 30 \
     --out sample_data/corridor --overwrite
+# The office's IFC4 model for the README's demo (score the scan against a model): the
+# simulator writes truth/model.ifc into every folder where IfcOpenShell is installed;
+# this writes it again and fails without IfcOpenShell, and the bundle keeps only the
+# office's (hall and corridor make their own with the simulator).
+$PY -m evaluation.simulate.ifc_scene sample_data/office
+rm -f sample_data/hall/truth/model.ifc sample_data/corridor/truth/model.ifc

@@ -45,7 +45,6 @@ from numpy.typing import NDArray
 from glasscore.errors import OutputError
 from glasscore.io import atomic_path
 
-from .ifc_scene import MODEL_FILE, write_scene_ifc
 from .model import Scene
 from .physics import PhysicsParams, preset_name, resolve_physics
 from .raycast import RayGrid, ScanPattern
@@ -149,6 +148,8 @@ def _with_model(scene: Scene, folder: Path, result: SceneFolder, /) -> SceneFold
     """``result`` and ``truth/model.ifc`` (:mod:`.ifc_scene`; the panes too few points
     show are left out, as ``regions.json`` lists them unseen), where IfcOpenShell can be
     imported; else ``result`` as it is."""
+    from .ifc_scene import MODEL_FILE, write_scene_ifc
+
     try:
         import ifcopenshell.api  # noqa: F401
     except ImportError as exc:

@@ -284,3 +284,18 @@ def test_an_existing_folder_gets_its_model(folders: dict[str, Path], tmp_path: P
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "scene file" in err[0]
     assert write_folder_model(d) == d / "truth" / MODEL_FILE
+
+
+def test_the_sample_office_model_is_the_simulators():
+    """``sample_data/office/truth/model.ifc`` (``sample_data/regenerate.sh``) is small,
+    valid and what the simulator writes for the office's scene.json today."""
+    from glasscore.evaluation.simulate import load_scene_json
+
+    d = Path(__file__).resolve().parents[2] / "sample_data" / "office"
+    path = d / "truth" / MODEL_FILE
+    assert path.stat().st_size < 200_000
+    assert validation_errors(path) == []
+    bundled = ifcopenshell.open(str(path))
+    made = scene_ifc(load_scene_json(d / "scene.json"))
+    assert [(e.is_a(), e.GlobalId, e.Name) for e in bundled.by_type("IfcRoot")] == [
+        (e.is_a(), e.GlobalId, e.Name) for e in made.by_type("IfcRoot")]
