@@ -4,7 +4,8 @@ Build a scene (:func:`build_scene` for the seeded ``office``, ``hall``, ``corrid
 ``mirror_room`` and ``glass_corridor`` layouts, or :meth:`Scene.from_json` for your own),
 then simulate it (:func:`simulate_scan` in memory, :func:`stream_scan_to_las` for large
 scans) or write a complete scene folder with hand-cut-like truth
-(:func:`write_scene_folder`), or a survey of several stations
+(:func:`write_scene_folder`, with the scene as an IFC4 model where IfcOpenShell is
+installed: :mod:`.ifc_scene`), or a survey of several stations
 (:func:`write_building_folder`: an E57 of posed scans and the registered LAS). A scan
 has a pattern (a TLS :class:`RayGrid` or a spinning-lidar :class:`RingGrid`,
 ``pattern="ring64"``) and a physics model

@@ -49,7 +49,8 @@ __all__ = ["add_simulate_parser", "main", "run_simulate"]
 _DESCRIPTION = ("Simulate a laser scan of a built-in layout or a scene JSON file and write "
                 "DIR/<name>.laz, DIR/<name>.scanner.txt, DIR/scene.json and DIR/truth/ "
                 "(regions.json, one hand-cut-like cloud per glass region, points.npz with "
-                "each point's return kind).")
+                "each point's return kind, and with IfcOpenShell model.ifc, the scene as an "
+                "IFC4 building model).")
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from dataclasses import replace
@@ -381,9 +382,12 @@ def test_scene_folder_layout(office_folder) -> None:
     out, scene, result, stages = office_folder
     names = sorted(p.relative_to(out).as_posix() for p in out.rglob("*"))
     n = len(scene.panes)
+    # the scene's IFC model where IfcOpenShell is installed (tests/evaluation/test_scene_ifc.py)
+    model = ["truth/model.ifc"] if importlib.util.find_spec("ifcopenshell") else []
     assert names == sorted(["office.laz", "office.scanner.txt", "scene.json", "truth",
-                            "truth/regions.json", "truth/points.npz",
+                            "truth/regions.json", "truth/points.npz", *model,
                             *(f"truth/region_{i + 1:03d}.las" for i in range(n))])
+    assert ("model" in result.paths) == bool(model)
     truth = load_point_truth(out)
     assert truth["kind"].shape == truth["pane"].shape == (result.n_points,)
     assert set(np.unique(truth["kind"])) <= {int(k) for k in ReturnKind}
