@@ -17,3 +17,6 @@ $PY -m evaluation.simulate corridor --seed 1 --step 0.3 --origin 85000 445000 2.
 # office's (hall and corridor make their own with the simulator).
 $PY -m evaluation.simulate.ifc_scene sample_data/office
 rm -f sample_data/hall/truth/model.ifc sample_data/corridor/truth/model.ifc
+# The office without its windows (walls and slabs only, as an architect's model before
+# the as-built windows), for the README's demo of `glasscore ifc add`.
+$PY -m evaluation.simulate.ifc_scene --walls-only sample_data/office

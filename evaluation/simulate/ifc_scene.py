@@ -44,7 +44,10 @@ units (metres). Each element's body is an ``IfcExtrudedAreaSolid`` of an
   the surroundings (ground, street, buildings across it). Panes given in ``leave_out``
   (:func:`write_scene_folder` passes those ``regions.json`` lists as ``unseen``, fewer
   scan points than anyone could cut) are left out, so the model holds the truth the
-  scene folder holds.
+  scene folder holds. With every pane left out (:func:`walls_ifc`) the model is the
+  building before its windows, as an architect's model may be: walls and slabs with no
+  holes where the panes were (open passages keep theirs), to add detected windows into
+  (``glasscore ifc add``).
 - Each pane and opening has the property set ``Glasscore_Simulation``
   (:data:`PSET_NAME`): its ``kind`` and id in ``regions.json``; its ``Tag`` is that id.
 
@@ -83,11 +86,13 @@ from glasscore.io.ifc import PANE_THICKNESS_M, add_extruded_rect, georeference, 
 
 from .model import Opening, Pane, Rect, Scene, load_scene_json
 
-__all__ = ["MODEL_FILE", "SIMULATED_CRS", "scene_ifc", "write_folder_model",
-           "write_scene_ifc"]
+__all__ = ["MODEL_FILE", "SIMULATED_CRS", "WALLS_SUFFIX", "scene_ifc", "walls_ifc",
+           "write_folder_model", "write_scene_ifc", "write_walls_model"]
 
 #: The model's file name in a scene folder's ``truth/``.
 MODEL_FILE = "model.ifc"
+#: The walls-only model's file name in a scene folder is the scene's name and this.
+WALLS_SUFFIX = "_walls.ifc"
 #: A wall's thickness, metres: the scene holds only its face.
 WALL_THICKNESS_M = 0.2
 #: A floor's or ceiling's slab thickness, metres.
@@ -375,6 +380,26 @@ def _stable_ids(f: Any, name: str) -> None:
         e.GlobalId = ifcopenshell.guid.compress(uuid.uuid5(_GUID_NAMESPACE, f"{name}/{k}").hex)
 
 
+def walls_ifc(scene: Scene, /, *, crs: str | None = None) -> Any:
+    """The IFC4 model of ``scene`` without its panes: :func:`scene_ifc` with every pane
+    left out, so walls and slabs (and open passages) only, with no IfcWindow, IfcDoor or
+    mirror and no hole where a pane was. Its file name is ``<scene>_walls.ifc``
+    (:data:`WALLS_SUFFIX`). Its walls and slabs are the full model's, placed and shaped
+    alike; their GlobalIds are its own (derived like :func:`scene_ifc`'s).
+
+    Raises
+    ------
+    OutputError
+        If IfcOpenShell cannot be imported.
+    """
+    f = scene_ifc(scene, leave_out=range(len(scene.panes)), crs=crs)
+    f.header.file_name.name = scene.name + WALLS_SUFFIX
+    project = f.by_type("IfcProject")[0]
+    project.Description = (f"the simulated scene {scene.name!r} ({scene.layout}) as a "
+                           "building model without its windows: walls and slabs only")
+    return f
+
+
 def write_scene_ifc(scene: Scene, path: str | os.PathLike[str], /, *,
                     leave_out: Collection[int] = (), crs: str | None = None) -> Path:
     """Write :func:`scene_ifc` to ``path`` (a temporary name, then renamed). Returns
@@ -382,11 +407,13 @@ def write_scene_ifc(scene: Scene, path: str | os.PathLike[str], /, *,
     from glasscore.io.ifc import require_ifcopenshell
 
     require_ifcopenshell()
-    p = Path(path)
-    model = scene_ifc(scene, leave_out=leave_out, crs=crs)
-    with atomic_path(p) as tmp:
+    return _write(scene_ifc(scene, leave_out=leave_out, crs=crs), Path(path))
+
+
+def _write(model: Any, path: Path) -> Path:
+    with atomic_path(path) as tmp:
         model.write(str(tmp))
-    return p
+    return path
 
 
 def write_folder_model(folder: str | os.PathLike[str], /) -> Path:
@@ -416,6 +443,22 @@ def write_folder_model(folder: str | os.PathLike[str], /) -> Path:
     return write_scene_ifc(scene, d / "truth" / MODEL_FILE, leave_out=unseen)
 
 
+def write_walls_model(folder: str | os.PathLike[str], /) -> Path:
+    """Write ``<scene>_walls.ifc`` (:func:`walls_ifc`) into an existing scene folder,
+    from its ``scene.json``. Returns the path.
+
+    Raises
+    ------
+    InputFileError, ParameterError
+        If ``scene.json`` is missing or malformed.
+    OutputError
+        If IfcOpenShell cannot be imported.
+    """
+    d = Path(folder)
+    scene = load_scene_json(d / "scene.json")
+    return _write(walls_ifc(scene), d / (scene.name + WALLS_SUFFIX))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m glasscore.evaluation.simulate.ifc_scene DIR ...``: write the model of
     existing scene folders; 0, or 2 after one ``error:`` line."""
@@ -424,10 +467,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         description=f"Write DIR/truth/{MODEL_FILE}, the scene folder's IFC4 model, from "
         "its scene.json and truth/regions.json.")
     parser.add_argument("folders", nargs="+", type=Path, metavar="DIR")
+    parser.add_argument("--walls-only", action="store_true",
+                        help=f"write DIR/<scene>{WALLS_SUFFIX} instead: the model without "
+                        "its panes (walls and slabs only, no holes where the panes were)")
     args = parser.parse_args(argv)
+    write = write_walls_model if args.walls_only else write_folder_model
     try:
         for d in args.folders:
-            print(f"wrote {write_folder_model(d)}")
+            print(f"wrote {write(d)}")
     except GlassError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -15,11 +15,20 @@ import pytest
 
 from glasscore.errors import ParameterError
 from glasscore.evaluation.cli import main as eval_main
-from glasscore.evaluation.simulate import Opening, Rect, Scene, build_scene, write_scene_folder
+from glasscore.evaluation.simulate import (
+    Opening,
+    Rect,
+    Scene,
+    build_scene,
+    save_scene_json,
+    write_scene_folder,
+)
 from glasscore.evaluation.simulate.ifc_scene import (
     MODEL_FILE,
+    WALLS_SUFFIX,
     main,
     scene_ifc,
+    walls_ifc,
     write_folder_model,
 )
 from glasscore.evaluation.truth import KIND_CLASS
@@ -297,5 +306,50 @@ def test_the_sample_office_model_is_the_simulators():
     assert validation_errors(path) == []
     bundled = ifcopenshell.open(str(path))
     made = scene_ifc(load_scene_json(d / "scene.json"))
+    assert [(e.is_a(), e.GlobalId, e.Name) for e in bundled.by_type("IfcRoot")] == [
+        (e.is_a(), e.GlobalId, e.Name) for e in made.by_type("IfcRoot")]
+
+
+def test_the_walls_model_is_the_full_model_without_its_panes(tmp_path: Path, capsys):
+    """``walls_ifc``: the same walls and slabs, no window, door or filled opening;
+    ``--walls-only`` writes it as ``<scene>_walls.ifc`` into the folder."""
+    import ifcopenshell.util.placement
+
+    def placed(f: Any, cls: str) -> list[tuple[str, list[float]]]:
+        return [(e.Name, np.round(ifcopenshell.util.placement.get_local_placement(
+            e.ObjectPlacement), 9).ravel().tolist()) for e in f.by_type(cls)]
+
+    scene = build_scene("corridor", seed=1)  # panes, a glass door and an open passage
+    full, walls = scene_ifc(scene), walls_ifc(scene)
+    for cls in ("IfcWall", "IfcSlab"):
+        assert placed(walls, cls) == placed(full, cls) != []
+    assert full.by_type("IfcWindow") and full.by_type("IfcDoor")
+    assert not walls.by_type("IfcWindow") and not walls.by_type("IfcDoor")
+    assert not walls.by_type("IfcRelFillsElement")
+    # the open passage stays: a hole with nothing in it
+    assert [o.Tag for o in walls.by_type("IfcOpeningElement")] == ["opening 1"]
+    d = tmp_path / "corridor"
+    d.mkdir()
+    save_scene_json(scene, d / "scene.json")
+    assert main(["--walls-only", str(d)]) == 0
+    path = d / ("corridor" + WALLS_SUFFIX)
+    assert capsys.readouterr().out.strip() == f"wrote {path}"
+    assert validation_errors(path) == []
+    assert not (d / "truth" / MODEL_FILE).exists()
+
+
+def test_the_sample_office_walls_model_is_the_simulators():
+    """``sample_data/office/office_walls.ifc`` (``sample_data/regenerate.sh``): small,
+    valid, the office's four walls and two slabs and no window."""
+    from glasscore.evaluation.simulate import load_scene_json
+
+    d = Path(__file__).resolve().parents[2] / "sample_data" / "office"
+    path = d / ("office" + WALLS_SUFFIX)
+    assert path.stat().st_size < 50_000
+    assert validation_errors(path) == []
+    bundled = ifcopenshell.open(str(path))
+    assert (len(bundled.by_type("IfcWall")), len(bundled.by_type("IfcSlab"))) == (4, 2)
+    assert not bundled.by_type("IfcWindow") and not bundled.by_type("IfcOpeningElement")
+    made = walls_ifc(load_scene_json(d / "scene.json"))
     assert [(e.is_a(), e.GlobalId, e.Name) for e in bundled.by_type("IfcRoot")] == [
         (e.is_a(), e.GlobalId, e.Name) for e in made.by_type("IfcRoot")]
