@@ -348,6 +348,78 @@ def test_the_readme_python_snippet_runs_from_any_folder(tmp_path):
     assert kinds and set(kinds) <= {"glass", "mirror", "opening"}
 
 
+def test_the_readme_ifc_commands_on_the_sample_give_what_it_says(tmp_path, monkeypatch,
+                                                                capsys):
+    """The README's "IFC on the sample office": its three commands, run as written from
+    a folder holding the samples, print and write what the section says."""
+    import shlex
+
+    ifcopenshell = pytest.importorskip("ifcopenshell")
+    from glasscore.evaluation.cli import main as eval_main
+
+    repo = Path(__file__).parents[2]
+    readme = (repo / "README.md").read_text(encoding="utf-8")
+    section = readme.split("\n## IFC on the sample office\n", 1)[1].split("\n## ", 1)[0]
+    said = " ".join(section.split())  # the prose, whatever its line breaks
+    block = section.split("```bash\n", 1)[1].split("```", 1)[0]
+    commands = [shlex.split(ln) for ln in block.splitlines() if ln and not ln.startswith("#")]
+    assert [c[:2] for c in commands] == [["glasscore", "detect"], ["glasscore", "ifc"],
+                                         ["glasscore-eval", "score"]]
+    (tmp_path / "sample_data").symlink_to(repo / "sample_data")
+    monkeypatch.chdir(tmp_path)
+    printed = []
+    for command in commands:
+        run = main if command[0] == "glasscore" else eval_main
+        assert int(run(command[1:]) or 0) == 0, command
+        printed.append(capsys.readouterr().out)
+    detect, add, score = printed
+
+    # 1. export
+    assert re.search(r"windows\s+4 \(4 glass\)", detect) and "`windows 4 (4 glass)`" in said
+    doc = json.loads(Path("out/office/windows.json").read_text(encoding="utf-8"))
+    ws = doc["windows"]
+    width, height = [w["width_m"] for w in ws], [w["height_m"] for w in ws]
+    assert (f"panes {min(width):.2f}-{max(width):.2f} m wide and {min(height):.2f}-"
+            f"{max(height):.2f} m high") in said
+    assert {round(w["center"][1], 2) for w in ws} == {5.32} and "y = 5.32 m" in said
+    assert f"scores {min(w['score'] for w in ws):.3f}-{max(w['score'] for w in ws):.3f}" in said
+    assert len(ifcopenshell.open("out/office/windows.ifc").by_type("IfcWindow")) == 4
+
+    # 2. add to a model: the walls-only model gets each window in its wall
+    walls = ifcopenshell.open("sample_data/office/office_walls.ifc")
+    assert not walls.by_type("IfcWindow") and not walls.by_type("IfcOpeningElement")
+    assert add.count("added   IfcWindow in IfcWall 'north wall'") == 4
+    assert "added 4 windows, 0 already in the model" in add
+    assert "`added 4 windows, 0 already in the model`" in said
+    model_path = Path(commands[1][commands[1].index("--out") + 1])
+    model = ifcopenshell.open(str(model_path))
+    assert [len(model.by_type(c)) for c in ("IfcWall", "IfcSlab", "IfcWindow")] == [4, 2, 4]
+    voids = model.by_type("IfcRelVoidsElement")
+    assert sorted(r.RelatingBuildingElement.Name for r in voids) == ["north wall"] * 4
+    fills = {r.RelatingOpeningElement.id(): r.RelatedBuildingElement.is_a()
+             for r in model.by_type("IfcRelFillsElement")}
+    assert fills == {r.RelatedOpeningElement.id(): "IfcWindow" for r in voids}
+    assert main(["ifc", "add", str(model_path), "out/office", "--out", "again.ifc"]) == 0
+    again = "nothing added: all 4 windows are in the model already"
+    assert again in capsys.readouterr().out and f"`{again}`" in said
+
+    # 3. scan versus model
+    scores = json.loads(Path("out/report/scores.json").read_text(encoding="utf-8"))
+    office = scores["scenes"]["office"]
+    for iou in ("iou_0.5", "iou_0.25"):
+        assert [office[iou][k] for k in ("tp", "fp", "fn")] == [4, 0, 0]
+    assert "TP 4, FP 0, FN 0" in said
+    ious = [m["iou"] for m in office["iou_0.5"]["matches"]]
+    assert f"IoUs {min(ious):.2f}-{max(ious):.2f}" in said
+    assert "In the scan, not in the model (IoU 0.5):\n- none" in score
+    assert "In the model, not in the scan (IoU 0.5):\n- none" in score
+
+    # the picture of the model with the windows added
+    picture = re.search(r"!\[[^]]*\]\((docs/img/[^)]+\.png)\)", section)
+    assert picture is not None
+    assert 0 < (repo / picture.group(1)).stat().st_size < 150_000
+
+
 @pytest.fixture(scope="module")
 def slow_scan(tmp_path_factory) -> Path:
     """The office at 0.1 degrees (5.4 M points) with its scanner sidecar: a detection of
