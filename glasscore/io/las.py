@@ -244,7 +244,9 @@ def stations_of(psid: NDArray[np.uint16], gps: NDArray[np.float32] | None, /, *,
 def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /, *,
               intensity: NDArray[np.floating[Any]] | None = None,
               extra: Mapping[str, NDArray[Any]] | None = None,
-              keep: NDArray[np.bool_] | None = None) -> None:
+              keep: NDArray[np.bool_] | None = None,
+              return_number: NDArray[np.integer[Any]] | None = None,
+              number_of_returns: NDArray[np.integer[Any]] | None = None) -> None:
     """Write points (and extra dimensions) to LAS or LAZ (by suffix), atomically.
 
     The points are written in chunks, so no full-size point record is held in memory.
@@ -256,6 +258,9 @@ def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
     extra : mapping of name to ndarray of shape (N,), int32/float32 extra dimensions
     keep : ndarray of shape (N,), bool, optional
         Write only these points (selected chunk by chunk: the cloud is not copied).
+    return_number, number_of_returns : ndarray of shape (N,), 1..7, optional
+        Each point's echo and its pulse's echo count (LAS fields of the same names;
+        0 where not given).
     """
     import laspy
 
@@ -283,6 +288,10 @@ def write_las(path: str | os.PathLike[str], points: NDArray[np.floating[Any]], /
             if intensity is not None:
                 rec.intensity = np.clip(np.asarray(intensity[start:stop])[sel] * 65535.0,
                                         0, 65535).astype(np.uint16)
+            for name, values in (("return_number", return_number),
+                                 ("number_of_returns", number_of_returns)):
+                if values is not None:
+                    rec[name] = np.asarray(values[start:stop])[sel]
             for name, values in extra.items():
                 rec[name] = values[start:stop][sel]
             if len(rec):
@@ -314,6 +323,15 @@ def write_labelled_las(path: str | os.PathLike[str], scan: Scan, /,
     write_labelled_las_groups([path], scan, labels, group=group)
 
 
+def _returns(scan: Scan, /) -> dict[str, NDArray[Any] | None]:
+    """The return numbers a scan read from memory carries into LAS: only where the
+    reader knows both fields (an Ouster recording of both returns)."""
+    if scan.return_number is None or scan.number_of_returns is None:
+        return {}
+    return {"return_number": scan.return_number,
+            "number_of_returns": scan.number_of_returns}
+
+
 def write_labelled_las_groups(paths: Sequence[str | os.PathLike[str]], scan: Scan, /,
                               labels: Mapping[str, NDArray[Any]], *,
                               group: NDArray[np.integer[Any]]) -> None:
@@ -338,7 +356,7 @@ def write_labelled_las_groups(paths: Sequence[str | os.PathLike[str]], scan: Sca
                         "(x, y, z, intensity and labels only)", src.path.name)
         for k, path in enumerate(paths):
             write_las(path, scan.points, intensity=scan.intensity, extra=labels,
-                      keep=group == k)
+                      keep=group == k, **_returns(scan))
         return
     import laspy
 

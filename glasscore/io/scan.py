@@ -33,8 +33,9 @@ class Scan:
         The scanner position the file itself records (an E57 scan's pose, a PCD's
         ``VIEWPOINT``); None otherwise.
     scanner_source : str
-        Where ``scanner`` comes from: ``"e57_pose"`` or ``"viewpoint"`` (the
-        ``scanner_info.source`` of ``windows.json``).
+        Where ``scanner`` comes from: ``"e57_pose"`` or ``"viewpoint"`` (the sensor
+        origin the file records: a PCD's ``VIEWPOINT``, an Ouster recording's lidar
+        origin); the ``scanner_info.source`` of ``windows.json``.
     scanner_is_default : bool
         ``scanner`` is the value a writer puts there unasked (PCL writes the identity
         ``VIEWPOINT 0 0 0 1 0 0 0`` into every PCD): a sidecar beside the file wins.
@@ -44,6 +45,9 @@ class Scan:
     return_number : ndarray of shape (N,), uint8, or None
         Which echo of its pulse each point is (1 = first), where the file records more
         than one echo per pulse (LAS ``return_number``); None otherwise.
+    number_of_returns : ndarray of shape (N,), uint8, or None
+        How many echoes the point's pulse gave (LAS ``number_of_returns``), where the
+        reader knows it (an Ouster recording of both returns); None otherwise.
     stations : LasStations or None
         Which station each point came from, for a registered LAS/LAZ of several
         stations (by ``point_source_id`` or gaps in GPS time); None for one station.
@@ -57,6 +61,7 @@ class Scan:
     scan_count: int = 1
     las_source: LasSource | None = None
     return_number: NDArray[np.uint8] | None = None
+    number_of_returns: NDArray[np.uint8] | None = None
     #: The stations of a registered LAS/LAZ of several (None: one station).
     stations: LasStations | None = None
     scanner_source: str = "e57_pose"
