@@ -32,7 +32,13 @@ from glasscore.errors import (
     report_bug,
 )
 from glasscore.io import Scan, read_scan, read_sidecar_scanner
-from glasscore.outputs import check_out_dir, file_position, resolve_scanner, write_outputs
+from glasscore.outputs import (
+    check_out_dir,
+    file_position,
+    position_name,
+    resolve_scanner,
+    write_outputs,
+)
 from glasscore.params import (
     DEFAULT_PRESET,
     Method,
@@ -324,7 +330,8 @@ def _run_detect(args: argparse.Namespace) -> int:
     advice = (f"give --scanner X Y Z or {scan.source.stem}.scanner.txt to run "
               f"{args.preset}")
     if hidden is not None and params.pipeline.method is not Method.FACADE:
-        named = {"flag": "--scanner", "e57_pose": "E57 pose", "viewpoint": "PCD VIEWPOINT",
+        named = {"flag": "--scanner", "e57_pose": "E57 pose",
+                 "viewpoint": position_name(scan),
                  "sidecar": f"{scan.source.stem}.scanner.txt"}.get(str(ref.info["source"]),
                                                                   "given")
         why = (f"{float(hidden):.0%} of its points lie behind others as seen from the "

@@ -38,17 +38,24 @@ def file_position(scan: Scan, /) -> tuple[NDArray[np.float64], str] | None:
     ``<stem>.scanner.txt`` (``"sidecar"``), else the identity ``VIEWPOINT`` that PCL
     writes into every PCD unasked (a sidecar the user wrote beats that one), else None.
     """
-    names = {"e57_pose": "E57 scan pose", "viewpoint": "PCD VIEWPOINT"}
     own = None
     if scan.scanner is not None:
-        own = (as_position(scan.scanner, name=names.get(scan.scanner_source, "scan pose")),
-               scan.scanner_source)
+        own = (as_position(scan.scanner, name=position_name(scan)), scan.scanner_source)
         if not scan.scanner_is_default:
             return own
     side = read_sidecar_scanner(scan.source)
     if side is not None:
         return side, "sidecar"
     return own
+
+
+def position_name(scan: Scan, /) -> str:
+    """What the scan's own position is called in messages: ``"E57 scan pose"``, ``"PCD
+    VIEWPOINT"``, ``"Ouster lidar origin"``."""
+    if scan.scanner_source == "viewpoint":
+        return ("PCD VIEWPOINT" if scan.source.suffix.lower() == ".pcd"
+                else "Ouster lidar origin")
+    return {"e57_pose": "E57 scan pose"}.get(scan.scanner_source, "scan pose")
 
 
 def resolve_scanner(scan: Scan, /, *, explicit: Any = None) -> NDArray[np.float64]:

@@ -1,8 +1,10 @@
-"""Reading and writing point clouds: LAS/LAZ, E57, PLY, PCD and ASC/XYZ text.
+"""Reading and writing point clouds: LAS/LAZ, E57, PLY, PCD, ASC/XYZ text and Ouster
+recordings (OSF, pcap).
 
 Coordinates are returned as float64 in the file's own frame, so national-grid values
 (1e5..1e6 m) lose nothing; the pipeline subtracts the scanner position itself.
-Intensity is kept where the file has one. pye57 is imported only when an E57 is read.
+Intensity is kept where the file has one. pye57 is imported only when an E57 is read,
+ouster-sdk only when an Ouster recording is.
 
 Modules
 -------
@@ -24,6 +26,9 @@ pcd
     PCD reader (ascii, binary, binary_compressed), :func:`lzf_decompress`.
 text
     ASC/XYZ/TXT/PTS reader.
+ouster
+    Ouster OSF and pcap (with ``<stem>.json``) reader (ouster-sdk, the extra
+    ``glasscore[ouster]``): one frame, both returns, from its lidar origin.
 sidecar
     :func:`read_sidecar_scanner` (``<stem>.scanner.txt``), :func:`read_stations_file`
     (a CSV of station positions ``id,x,y,z``),
@@ -47,7 +52,7 @@ Examples
 (2, 3)
 """
 
-from glasscore.io import e57, las, pcd, ply, text
+from glasscore.io import e57, las, ouster, pcd, ply, text
 from glasscore.io.atomic import atomic_path, write_at
 from glasscore.io.e57 import E57ScanInfo, e57_scans
 from glasscore.io.las import stations_of, write_labelled_las, write_las
@@ -63,6 +68,7 @@ register(e57.read_e57, ".e57", multi_scan=True)
 register(ply.read_ply, ".ply")
 register(pcd.read_pcd, ".pcd")
 register(text.read_text, ".xyz", ".asc", ".txt", ".pts")
+register(ouster.read_ouster, ".osf", ".pcap", multi_scan=True)
 
 SCAN_SUFFIXES = scan_suffixes()
 
