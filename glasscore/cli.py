@@ -107,7 +107,8 @@ preset:
 
 scanner position, looked up in this order:
   1. --scanner X Y Z
-  2. the scan's pose in an E57 file, or a PCD's VIEWPOINT (its sensor origin)
+  2. the scan's pose in an E57 file, a PCD's VIEWPOINT (its sensor origin), or an
+     Ouster recording's lidar origin
   3. <stem>.scanner.txt beside the scan ('x y z'), then a PCD's identity VIEWPOINT
      (0 0 0 1 0 0 0, which PCL writes into every file unasked)
   4. an estimate from the points, used when it is sure (sigma <= 5 cm, at a scanner's
@@ -164,14 +165,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Find the glass windows of a scan, mark them in the cloud and write "
                     "them as geometry.",
         epilog=DETECT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    d.add_argument("scan", type=Path, help="LAS/LAZ/E57/PLY/PCD/XYZ/ASC scan file")
+    d.add_argument("scan", type=Path,
+                   help="LAS/LAZ/E57/PLY/PCD/XYZ/ASC scan file, or an Ouster recording "
+                        "(.osf, or .pcap with its metadata <stem>.json beside it)")
     d.add_argument("--out", type=Path, required=True, help="output folder")
     d.add_argument("--scanner", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="scanner position in the scan's coordinates (overrides the E57 "
                         "pose and the <stem>.scanner.txt sidecar)")
     d.add_argument("--scan-index", type=int, action="append", metavar="I",
                    help="run only this scan of a multi-scan E57 (0-based; repeatable); "
-                        "default: every scan, fused into one set of windows")
+                        "default: every scan, fused into one set of windows. For an Ouster "
+                        "recording: the frame to run (0-based, once; default 0)")
     d.add_argument("--stations", type=Path, metavar="FILE",
                    help="CSV 'id,x,y,z' of the station positions of a registered LAS/LAZ "
                         "of several stations (told apart by point_source_id, else by gaps "
@@ -297,8 +301,11 @@ def _run_detect(args: argparse.Namespace) -> int:
             return _run_project(args, params, bar, t_all)
     else:
         if indices and len(indices) > 1:
+            what = ("is an Ouster recording: one frame runs at a time"
+                    if args.scan.suffix.lower() in (".osf", ".pcap")
+                    else "is no E57: it holds one scan")
             raise ParameterError(f"--scan-index given {len(indices)} times, but "
-                                 f"{args.scan.name!r} is no E57: it holds one scan")
+                                 f"{args.scan.name!r} {what}")
     if args.trajectory is not None and (args.stations is not None or args.scanner is not None):
         raise ParameterError("--trajectory gives the sensor's positions: leave out "
                              "--stations and --scanner")
