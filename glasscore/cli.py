@@ -313,6 +313,10 @@ def _run_detect(args: argparse.Namespace) -> int:
         raise ParameterError(f"--trajectory needs a LAS/LAZ with each point's GPS time, "
                              f"got {args.scan.name!r}")
     bar("load", 0.0)
+    if args.scan.suffix.lower() in (".osf", ".pcap"):
+        from glasscore.io.ouster import quiet_sdk_console
+
+        quiet_sdk_console()
     scan = read_scan(args.scan, scan_index=indices[0] if indices else 0)
     t_load = time.perf_counter() - t0
     if args.trajectory is not None:

@@ -67,6 +67,20 @@ def _sdk(p: Path, /) -> tuple[Any, Any]:
     return sdk, core
 
 
+def quiet_sdk_console() -> None:
+    """Let ouster-sdk's own log print only errors on the console (its warnings about a
+    file, such as a discarded incomplete chunk, are lines of their own on stderr).
+
+    For the command line, which owns its console: its messages are one line each. A
+    library user keeps the SDK's settings. Does nothing without ouster-sdk.
+    """
+    try:
+        from ouster.sdk import core
+    except ImportError:
+        return
+    core.init_logger("error")
+
+
 def metadata_path(p: Path, /) -> Path:
     """Where a pcap's sensor metadata is looked for: ``<stem>.json`` beside it."""
     return p.with_suffix(".json")
@@ -139,9 +153,12 @@ def read_ouster(p: Path, scan_index: int) -> Scan:
         picked = next(itertools.islice(frames, scan_index, None), None)
         if picked is None:
             n = _frame_count(p, sdk)
+            if n == 0:
+                raise InputFileError(f"{p.name!r} holds no complete frame: the recording "
+                                     "is empty or truncated")
             raise InputFileError(
-                f"--scan-index {scan_index} is out of range: {p.name!r} holds {n} frame(s)"
-                + (f", valid indices 0..{n - 1}" if n else ""))
+                f"--scan-index {scan_index} is out of range: {p.name!r} holds {n} frame(s), "
+                f"valid indices 0..{n - 1}")
         sensor, frame = picked
         more = next(frames, None) is not None or scan_index > 0
         info = frame.sensor_info

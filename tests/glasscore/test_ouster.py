@@ -313,3 +313,19 @@ def test_detect_runs_one_frame_at_a_time(room_osf, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
     assert "'room.osf' is an Ouster recording: one frame runs at a time" in err[0]
+
+
+def test_truncated_osf_is_one_error_line_even_from_the_sdk(room_osf, tmp_path, capfd):
+    """The SDK's own warnings (a discarded incomplete chunk) print from C++ to the
+    process's stderr: the command line leaves only its one error line there."""
+    data = room_osf[0].read_bytes()
+    path = tmp_path / "cut.osf"
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputFileError, match=r"'cut\.osf' holds no complete frame"):
+        read_scan(path)
+    capfd.readouterr()
+    code = main(["detect", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capfd.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err == ["error: 'cut.osf' holds no complete frame: the recording is empty or "
+                   "truncated"]
