@@ -246,10 +246,10 @@ def test_registry_holds_each_suffix_once():
     """The formats are registered in the order messages list them; a suffix taken, or
     not lower case with a dot, is refused before anything changes."""
     assert SCAN_SUFFIXES == (".las", ".laz", ".e57", ".ply", ".pcd", ".xyz", ".asc", ".txt",
-                             ".pts")
+                             ".pts", ".osf", ".pcap")
     assert SCAN_SUFFIXES == registry.scan_suffixes()
     multi = [s for s in SCAN_SUFFIXES if registry.reader_for(s).multi_scan]
-    assert multi == [".e57"]
+    assert multi == [".e57", ".osf", ".pcap"]  # an Ouster recording: frames by index
     assert registry.reader_for(".foo") is None
     for suffixes in ((".new", ".ply"), (".PLY2",), ("ply2",)):
         with pytest.raises(ValueError, match="suffix"):
