@@ -32,7 +32,13 @@ from glasscore.errors import (
     report_bug,
 )
 from glasscore.io import Scan, read_scan, read_sidecar_scanner
-from glasscore.outputs import check_out_dir, file_position, resolve_scanner, write_outputs
+from glasscore.outputs import (
+    check_out_dir,
+    file_position,
+    position_name,
+    resolve_scanner,
+    write_outputs,
+)
 from glasscore.params import (
     DEFAULT_PRESET,
     Method,
@@ -101,7 +107,8 @@ preset:
 
 scanner position, looked up in this order:
   1. --scanner X Y Z
-  2. the scan's pose in an E57 file, or a PCD's VIEWPOINT (its sensor origin)
+  2. the scan's pose in an E57 file, a PCD's VIEWPOINT (its sensor origin), or an
+     Ouster recording's lidar origin
   3. <stem>.scanner.txt beside the scan ('x y z'), then a PCD's identity VIEWPOINT
      (0 0 0 1 0 0 0, which PCL writes into every file unasked)
   4. an estimate from the points, used when it is sure (sigma <= 5 cm, at a scanner's
@@ -158,14 +165,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Find the glass windows of a scan, mark them in the cloud and write "
                     "them as geometry.",
         epilog=DETECT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    d.add_argument("scan", type=Path, help="LAS/LAZ/E57/PLY/PCD/XYZ/ASC scan file")
+    d.add_argument("scan", type=Path,
+                   help="LAS/LAZ/E57/PLY/PCD/XYZ/ASC scan file, or an Ouster recording "
+                        "(.osf, or .pcap with its metadata <stem>.json beside it)")
     d.add_argument("--out", type=Path, required=True, help="output folder")
     d.add_argument("--scanner", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="scanner position in the scan's coordinates (overrides the E57 "
                         "pose and the <stem>.scanner.txt sidecar)")
     d.add_argument("--scan-index", type=int, action="append", metavar="I",
                    help="run only this scan of a multi-scan E57 (0-based; repeatable); "
-                        "default: every scan, fused into one set of windows")
+                        "default: every scan, fused into one set of windows. For an Ouster "
+                        "recording: the frame to run (0-based, once; default 0)")
     d.add_argument("--stations", type=Path, metavar="FILE",
                    help="CSV 'id,x,y,z' of the station positions of a registered LAS/LAZ "
                         "of several stations (told apart by point_source_id, else by gaps "
@@ -291,8 +301,11 @@ def _run_detect(args: argparse.Namespace) -> int:
             return _run_project(args, params, bar, t_all)
     else:
         if indices and len(indices) > 1:
+            what = ("is an Ouster recording: one frame runs at a time"
+                    if args.scan.suffix.lower() in (".osf", ".pcap")
+                    else "is no E57: it holds one scan")
             raise ParameterError(f"--scan-index given {len(indices)} times, but "
-                                 f"{args.scan.name!r} is no E57: it holds one scan")
+                                 f"{args.scan.name!r} {what}")
     if args.trajectory is not None and (args.stations is not None or args.scanner is not None):
         raise ParameterError("--trajectory gives the sensor's positions: leave out "
                              "--stations and --scanner")
@@ -300,6 +313,10 @@ def _run_detect(args: argparse.Namespace) -> int:
         raise ParameterError(f"--trajectory needs a LAS/LAZ with each point's GPS time, "
                              f"got {args.scan.name!r}")
     bar("load", 0.0)
+    if args.scan.suffix.lower() in (".osf", ".pcap"):
+        from glasscore.io.ouster import quiet_sdk_console
+
+        quiet_sdk_console()
     scan = read_scan(args.scan, scan_index=indices[0] if indices else 0)
     t_load = time.perf_counter() - t0
     if args.trajectory is not None:
@@ -324,7 +341,8 @@ def _run_detect(args: argparse.Namespace) -> int:
     advice = (f"give --scanner X Y Z or {scan.source.stem}.scanner.txt to run "
               f"{args.preset}")
     if hidden is not None and params.pipeline.method is not Method.FACADE:
-        named = {"flag": "--scanner", "e57_pose": "E57 pose", "viewpoint": "PCD VIEWPOINT",
+        named = {"flag": "--scanner", "e57_pose": "E57 pose",
+                 "viewpoint": position_name(scan),
                  "sidecar": f"{scan.source.stem}.scanner.txt"}.get(str(ref.info["source"]),
                                                                   "given")
         why = (f"{float(hidden):.0%} of its points lie behind others as seen from the "
