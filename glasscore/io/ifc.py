@@ -91,8 +91,14 @@ MIRROR_OBJECT_TYPE = "MIRROR"
 _CRS_PATTERN = re.compile(r"^([A-Za-z][A-Za-z0-9_-]*):(\d+)$")
 
 
-def require_ifcopenshell() -> None:
+def require_ifcopenshell(*, needed_by: str = "--ifc") -> None:
     """Check that IfcOpenShell can be imported (before any work is done).
+
+    Parameters
+    ----------
+    needed_by : str
+        What needs it, for the message (the CLI's ``--ifc``, a viewer key, a
+        CloudCompare action).
 
     Raises
     ------
@@ -103,8 +109,8 @@ def require_ifcopenshell() -> None:
         import ifcopenshell.api  # noqa: F401
     except ImportError as exc:
         raise OutputError(
-            f"--ifc needs IfcOpenShell, which cannot be imported ({exc}): install it with "
-            "pip install 'glasscore[ifc]'") from None
+            f"{needed_by} needs IfcOpenShell, which cannot be imported ({exc}): install it "
+            "with pip install 'glasscore[ifc]'") from None
 
 
 def parse_crs(text: str, /) -> str:
