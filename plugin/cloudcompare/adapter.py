@@ -21,6 +21,7 @@ This module never imports ``pycc`` at import time; pass ``pycc_module`` or let
 from __future__ import annotations
 
 import importlib
+import json
 import logging
 import re
 import time
@@ -46,6 +47,10 @@ FIELD_CANDIDATE_ID = "glass_candidate_id"
 FIELDS = (FIELD_WINDOW_ID, FIELD_SCORE, FIELD_CANDIDATE_ID)
 #: Name of the child group that holds one mesh per window (replaced on every run).
 GROUP_NAME = "Glass windows"
+#: Metadata key on that group: its windows as JSON, the ``windows`` list of
+#: ``windows.json`` (global coordinates), so an export can use the last detection; it is
+#: saved with the group in a ``.bin`` file.
+WINDOWS_KEY = "glasscore_windows"
 #: Metadata key under which CloudCompare's E57 reader keeps the scan pose
 #: (``E57Filter.cpp``: ``s_e57PoseKey = "E57_pose"``, ``poseMat.toString(12, ' ')``:
 #: four text rows of four numbers, translation in the last column, local frame).
@@ -362,7 +367,8 @@ def apply_result(cloud: Any, result: Any, /, *, pycc_module: ModuleType) -> int:
 
     Scalar fields ``glass_window_id``, ``glass_score``, ``glass_candidate_id`` (replaced,
     never duplicated), the window id displayed, and a child group ``Glass windows``
-    (replaced) with one two-triangle quad per window and that window's points.
+    (replaced) with one two-triangle quad per window and that window's points; the
+    group keeps the windows themselves as metadata (:data:`WINDOWS_KEY`).
 
     Returns
     -------
@@ -389,6 +395,7 @@ def apply_result(cloud: Any, result: Any, /, *, pycc_module: ModuleType) -> int:
     app = pycc.GetInstance()
     _remove_child_group(cloud, app)
     group = pycc.ccHObject(GROUP_NAME)
+    group.setMetaData(WINDOWS_KEY, json.dumps([w.to_json() for w in result.windows]))
     local_points = np.asarray(cloud.points(), dtype=np.float32)
     for window in result.windows:
         group.addChild(_window_mesh(pycc, cloud, window, local_points,

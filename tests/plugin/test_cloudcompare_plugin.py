@@ -125,7 +125,7 @@ def plugin_module(monkeypatch: pytest.MonkeyPatch) -> Any:
 
 
 # ------------------------------------------------------------------------ discovery
-def test_entry_point_names_a_direct_subclass_with_two_actions(plugin_module: Any) -> None:
+def test_entry_point_names_a_direct_subclass_with_three_actions(plugin_module: Any) -> None:
     fake = sys.modules["pycc"]
     eps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]
     value = eps["cloudcompare.plugins"]["glasscore"]
@@ -139,7 +139,8 @@ def test_entry_point_names_a_direct_subclass_with_two_actions(plugin_module: Any
     assert fake.ccProgressDialog._instances == [] and fake._log == []
     actions = instance.getActions()
     assert [a._name for a in actions] == ["Detect glass windows",
-                                           "Detect glass windows (thesis preset)"]
+                                           "Detect glass windows (thesis preset)",
+                                           "Export glass windows as IFC"]
     assert all(isinstance(a, fake.Action) and callable(a._target) for a in actions)
     icon = Path(instance.getIcon())
     assert all(Path(a._icon) == icon for a in actions)
@@ -693,3 +694,139 @@ def test_stand_in_uses_only_listed_names_and_parameters(sf_api: str) -> None:
             names = {p for p in sig.parameters if p != "self"}
             assert any(names <= listed_params for listed_params in members[attr]), (
                 f"{fake_name}.{attr}{sig} does not match the listing {members[attr]}")
+
+
+# ------------------------------------------------------------------------ IFC export
+def _ifc_vertices(path: Path) -> dict[int, np.ndarray]:
+    """Per element (by its ``Tag``, the window id): the world vertices IfcOpenShell builds
+    for its shape, the map conversion (if any) applied: the input's coordinates."""
+    import ifcopenshell
+    import ifcopenshell.geom
+
+    model = ifcopenshell.open(str(path))
+    (mc,) = model.by_type("IfcMapConversion") or [None]
+    offset = np.zeros(3) if mc is None else np.array([mc.Eastings, mc.Northings,
+                                                      mc.OrthogonalHeight])
+    settings = ifcopenshell.geom.settings()
+    settings.set(settings.USE_WORLD_COORDS, True)
+    out = {}
+    for element in model.by_type("IfcWindow"):
+        shape = ifcopenshell.geom.create_shape(settings, element)
+        out[int(element.Tag)] = (np.asarray(shape.geometry.verts, dtype=np.float64)
+                                 .reshape(-1, 3) + offset)
+    return out
+
+
+def test_export_action_writes_the_ifc_glasscore_detect_writes(scene: Any, tmp_path: Path
+                                                              ) -> None:
+    pytest.importorskip("ifcopenshell.geom")
+    from glasscore.cli import main
+    from glasscore.cloudcompare import ifc_export
+    from glasscore.io import write_ply
+    from tests.glasscore.ifc_models import validation_errors
+
+    pts, s = scene
+    far_pts, far_s = pts + FAR_ORIGIN, s + FAR_ORIGIN
+    scan = tmp_path / "room.ply"
+    write_ply(scan, far_pts)
+    (tmp_path / "room.scanner.txt").write_text(" ".join(f"{v:.6f}" for v in far_s) + "\n")
+    settings = [a for k, v in FAST.items() for a in ("--set", f"{k}={v}")]
+    assert main(["detect", str(scan), "--preset", "thesis", *settings, "--ifc",
+                 "--out", str(tmp_path / "out")]) == 0
+    doc = json.loads((tmp_path / "out" / "windows.json").read_text())
+    assert doc["windows"], "the synthetic scan must give a window, else this proves little"
+
+    pycc = make_pycc()
+    shift = tuple(-np.floor(far_pts.min(axis=0)))  # as CloudCompare suggests for big values
+    cloud = make_cloud(pycc, (far_pts + shift).astype(np.float32), shift=shift)
+    load_as_from_file(pycc, cloud, scan)
+    pycc.GetInstance()._selected = [cloud]
+    summary, = ifc_export.export_selection(preset="thesis", overrides=FAST, pycc_module=pycc)
+
+    target = tmp_path / "room_windows.ifc"
+    assert summary.status == "ok" and summary.path == target and target.is_file()
+    assert _errors(pycc) == [] and any(str(target) in m for _, m in pycc._log)
+    assert validation_errors(target) == []
+    verts = _ifc_vertices(target)
+    assert sorted(verts) == [w["id"] for w in doc["windows"]]  # one IfcWindow per window
+    assert sorted(_ifc_vertices(tmp_path / "out" / "windows.ifc")) == sorted(verts)
+    for w in doc["windows"]:
+        corners = np.asarray(w["corners"])
+        dist = np.linalg.norm(verts[w["id"]][:, None, :] - corners[None], axis=2)
+        assert dist.min(axis=0).max() < 0.01, f"window {w['id']}: a corner off by > 1 cm"
+    # the cloud was marked as by the detect action (the export detected it first)
+    assert _group(cloud) and read_field(cloud, "glass_window_id").max() >= 1
+
+
+def _detected_cloud(pycc: Any, tmp_path: Path) -> tuple[Any, RecordingDetect]:
+    """A cloud opened from tmp_path/room.ply and detected with two hand-made windows."""
+    rng = np.random.default_rng(3)
+    cloud = make_cloud(pycc, rng.uniform(-5, 5, (400, 3)), scanner_local=(0, 0, 0),
+                       shift=(-1000.0, -2000.0, 0.0))
+    (tmp_path / "room.ply").write_bytes(b"")  # only its name and folder matter here
+    load_as_from_file(pycc, cloud, tmp_path / "room.ply")
+    detect = RecordingDetect(lambda p: _result(len(p), [(1, QUAD + 1000, 0.9),
+                                                        (2, QUAD + [1001, 2002, 0], 0.8)]))
+    assert adapter.run_on_cloud(cloud, preset="thesis", pycc_module=pycc,
+                                detect=detect).status == "ok"
+    return cloud, detect
+
+
+def test_export_uses_the_last_detection_and_never_overwrites(plugin_module: Any,
+                                                             tmp_path: Path) -> None:
+    pytest.importorskip("ifcopenshell.geom")
+    fake = sys.modules["pycc"]
+    cloud, detect = _detected_cloud(fake, tmp_path)
+    fake.GetInstance()._selected = [cloud]
+    action = plugin_module.GlassCorePlugin().getActions()[2]
+    assert action._name == "Export glass windows as IFC"
+
+    summary, = action._target()
+    target = tmp_path / "room_windows.ifc"
+    assert summary.status == "ok" and summary.n_windows == 2 and _errors(fake) == []
+    assert len(detect.calls) == 1, "the last detection is exported, not run again"
+    assert fake.ccProgressDialog._instances == [], "no detection, no progress dialog"
+    verts = _ifc_vertices(target)
+    np.testing.assert_allclose(sorted(verts), [1, 2])
+    for wid, corners in [(1, QUAD + 1000), (2, QUAD + [1001, 2002, 0])]:
+        dist = np.linalg.norm(verts[wid][:, None, :] - corners[None], axis=2)
+        assert dist.min(axis=0).max() < 0.01
+
+    before = target.read_bytes()
+    again, = action._target()
+    assert again.status == "error" and target.read_bytes() == before
+    error, = _errors(fake)
+    assert str(target) in error and "not replaced" in error
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["room.ply", "room_windows.ifc"]
+
+
+def test_export_without_ifcopenshell_is_one_console_error(
+        plugin_module: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = sys.modules["pycc"]
+    rng = np.random.default_rng(4)
+    cloud = make_cloud(fake, rng.uniform(-5, 5, (300, 3)), scanner_local=(0, 0, 0))
+    (tmp_path / "room.ply").write_bytes(b"")
+    load_as_from_file(fake, cloud, tmp_path / "room.ply")
+    fake.GetInstance()._selected = [cloud]
+    before = snapshot(cloud)
+    for name in ("ifcopenshell", "ifcopenshell.api"):
+        monkeypatch.setitem(sys.modules, name, None)  # import raises ImportError
+
+    assert plugin_module.GlassCorePlugin().getActions()[2]._target() == []
+
+    error, = _errors(fake)
+    assert "IfcOpenShell" in error and "glasscore[ifc]" in error and "CloudCompare" in error
+    assert "Traceback" not in error and len(fake._log) == 1
+    assert snapshot(cloud) == before and fake.ccProgressDialog._instances == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["room.ply"]
+
+
+def test_export_of_a_cloud_without_a_file_says_so(tmp_path: Path) -> None:
+    from glasscore.cloudcompare import ifc_export
+
+    pycc = make_pycc()
+    cloud = make_cloud(pycc, np.zeros((10, 3)))
+    summary = ifc_export.export_ifc(cloud, preset="thesis", pycc_module=pycc)
+    assert summary.status == "error" and summary.path is None
+    error, = _errors(pycc)
+    assert "which file" in error and "save the cloud" in error
