@@ -43,9 +43,10 @@ their kind, the rest grey, shaded by depth), each window as a translucent pane w
 id, kind and score, the scanner, optionally the candidates' frustums and the truth
 rectangles, and the stations of a multi-station run or the path of a mobile one. Keys
 toggle layers: c cloud, g panes, i labels, o scanner, x frustums, h truth, m stations or
-path, k legend. --screenshot renders off screen to a PNG; --gallery writes a close-up
-of each window; --pipeline draws the method's 2D stages. The output folder is only
-read."""
+path, k legend; I (shift+i) writes OUT_DIR/windows.ifc (the IFC4 model 'glasscore
+detect --ifc' writes; needs glasscore[ifc]) if it has none, never over one. --screenshot
+renders off screen to a PNG; --gallery writes a close-up of each window; --pipeline draws
+the method's 2D stages. Apart from key I, the output folder is only read."""
 
 
 def _positive_int(text: str) -> int:

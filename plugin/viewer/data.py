@@ -1,8 +1,9 @@
 """Read a glasscore output folder (and optional truth) into arrays for viewing.
 
 Nothing here imports PyVista or matplotlib, and nothing here writes files: viewing never
-changes the output folder. Every problem a user can cause is a
-:class:`glasscore.errors.GlassError` whose message names the file concerned.
+changes the output folder (only the key that adds ``windows.ifc``, :mod:`.export`,
+does). Every problem a user can cause is a :class:`glasscore.errors.GlassError` whose
+message names the file concerned.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .data import Cloud, Detection, TruthRegion, ViewerError, pixel_to_direction, sample_polygon
+from .export import IFC_KEY, IFC_KEY_TEXT, write_windows_ifc
 from .framing import (
     Framing,
     RoomView,
@@ -133,6 +134,10 @@ class Scene:
     #: entries whose layer is shown are.
     legend_items: list[tuple[str, str, tuple[float, float, float]]] = field(
         default_factory=list)
+    #: The text actor of the last message (:meth:`show_status`), or None.
+    status: Any = None
+    #: The messages shown so far, oldest first.
+    messages: list[str] = field(default_factory=list)
 
     def legend_entries(self) -> list[tuple[str, tuple[float, float, float]]]:
         """The legend as it stands: the entries of the layers that are shown."""
@@ -171,6 +176,15 @@ class Scene:
         """Show or hide every actor of ``layer``."""
         for actor in self.layers.get(layer, []):
             actor.SetVisibility(bool(visible))
+
+    def show_status(self, text: str, /) -> None:
+        """Show ``text`` in the lower right corner (replacing the last one) and re-render."""
+        self.messages.append(text)
+        if self.status is not None:
+            self.plotter.remove_actor(self.status)
+        self.status = self.plotter.add_text(text, position="lower_right", font_size=9,
+                                            color="white", shadow=True)
+        self.plotter.render()
 
     def toggle(self, layer: str, /) -> None:
         """Flip ``layer``'s visibility, update the legend and re-render."""
@@ -354,7 +368,8 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     # a mobile run's path; a multi-station run's stations
     _add_stations(scene, detection, radius_px=max(3.0 * point_size, 12.0))
 
-    keys = "  ".join(f"{key}: {text}" for key, text in LAYER_KEYS.values())
+    keys = "  ".join([*(f"{key}: {text}" for key, text in LAYER_KEYS.values()),
+                      f"{IFC_KEY}: {IFC_KEY_TEXT}"])
     title = f"{len(detection.windows)} window(s), {len(cloud.points):,} points"
     plotter.add_text("\n".join([title, *scene.notes]), position="upper_left", font_size=10,
                      color="white", shadow=True)
@@ -363,6 +378,7 @@ def build_scene(detection: Detection, cloud: Cloud, /, *,
     for layer, (key, _) in LAYER_KEYS.items():
         scene.set_visible(layer, visible.get(layer, True))
         plotter.add_key_event(key, _toggler(scene, layer))
+    plotter.add_key_event(IFC_KEY, _ifc_writer(scene))
     scene.refresh_legend()
     scene.set_visible("legend", visible.get("legend", True))
     return scene
@@ -413,6 +429,16 @@ def depth_shaded(distance: NDArray[np.float64], /) -> NDArray[np.uint8]:
     lo, hi = np.percentile(distance, [5, 95])
     t = np.clip((distance - lo) / max(float(hi - lo), 1e-9), 0.0, 1.0)
     return np.round(NEAR_GREY + (FAR_GREY - NEAR_GREY) * np.sqrt(t)).astype(np.uint8)
+
+
+def _ifc_writer(scene: Scene) -> Callable[[], None]:
+    """Key :data:`~.export.IFC_KEY`: write the viewed folder's ``windows.ifc`` (never
+    over an existing one) and say on screen, and in the log, what happened."""
+    def write() -> None:
+        outcome = write_windows_ifc(scene.detection.path.parent)
+        (log.warning if outcome.status == "error" else log.info)("%s", outcome.message)
+        scene.show_status(outcome.message)
+    return write
 
 
 def _toggler(scene: Scene, layer: str) -> Callable[[], None]:

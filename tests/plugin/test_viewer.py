@@ -621,3 +621,52 @@ def test_thesis_figure_counts_many_rejections_instead_of_writing_them_over_each_
     assert not any("Douglas-Peucker" in t and t.startswith("C") for t in texts)
     summary = next(t for t in texts if "rejected:" in t)
     assert f"{extra + 1} rejected" in summary and "N corners after Douglas-Peucker" in summary
+
+
+def test_ifc_key_writes_windows_ifc_once_and_never_again(out_dir: Path) -> None:
+    pytest.importorskip("ifcopenshell.geom")
+    import ifcopenshell
+    import ifcopenshell.geom
+
+    from glasscore.viewer.export import IFC_KEY
+    from tests.glasscore.ifc_models import validation_errors
+
+    target = out_dir / "windows.ifc"
+    before = _hash_tree(out_dir)
+    scene = _scene(out_dir)
+    try:
+        iren = scene.plotter.iren.interactor
+        iren.SetKeySym(IFC_KEY)
+        iren.InvokeEvent("KeyPressEvent")
+        assert target.is_file() and len(scene.messages) == 1
+        assert str(target) in scene.messages[0]
+        assert scene.messages[0].startswith("wrote ")
+        written = target.read_bytes()
+        iren.SetKeySym(IFC_KEY)
+        iren.InvokeEvent("KeyPressEvent")
+        assert target.read_bytes() == written
+        assert len(scene.messages) == 2 and "already exists" in scene.messages[1]
+    finally:
+        scene.plotter.close()
+    after = _hash_tree(out_dir)
+    assert after.pop("windows.ifc") and after == before  # nothing else touched
+    assert validation_errors(target) == []
+    model = ifcopenshell.open(str(target))
+    window, = model.by_type("IfcWindow")
+    settings = ifcopenshell.geom.settings()
+    settings.set(settings.USE_WORLD_COORDS, True)
+    verts = np.asarray(ifcopenshell.geom.create_shape(settings, window).geometry.verts
+                       ).reshape(-1, 3)
+    dist = np.linalg.norm(verts[:, None, :] - (PANE + SCANNER)[None], axis=2)
+    assert dist.min(axis=0).max() < 0.01
+
+
+def test_ifc_key_without_ifcopenshell_says_so_and_writes_nothing(
+        out_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from glasscore.viewer.export import IFC_KEY, write_windows_ifc
+
+    for name in ("ifcopenshell", "ifcopenshell.api"):
+        monkeypatch.setitem(sys.modules, name, None)
+    outcome = write_windows_ifc(out_dir)
+    assert outcome.status == "error" and "glasscore[ifc]" in outcome.message
+    assert f"key {IFC_KEY}" in outcome.message and not (out_dir / "windows.ifc").exists()
