@@ -4,10 +4,10 @@ windows.
 Data flow:
 
 1. :func:`plan_scans` turns a file into :class:`ScanJob` s: one per scan of an E57 (each
-   with its pose), or one per station of a registered LAS/LAZ (:func:`las_stations`:
-   ``point_source_id``, else gaps in GPS time), whose positions come from a stations
-   file. A LAS station's points are written to the cache first, so its task reads only
-   them.
+   with its pose), or one per station of a registered LAS/LAZ
+   (:func:`~glasscore.io.stations_of`: ``point_source_id``, else gaps in GPS time), whose
+   positions come from a stations file. A LAS station's points are written to the cache
+   first, so its task reads only them.
 2. :func:`run_scans` runs :func:`detect_scan` once per job on Dask ``distributed``: a
    ``LocalCluster`` of ``workers`` single-threaded processes by default, or the
    scheduler at ``scheduler``. A task reads its scan itself (nothing large travels

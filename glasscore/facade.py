@@ -65,7 +65,7 @@ from glasscore.result import Candidate, DetectionResult, Window
 log = logging.getLogger(__name__)
 
 #: Neighbours per normal, the planarity a neighbourhood needs, and how vertical a
-#: wall's normal is (|n_z| below this).
+#: wall's normal is (``|n_z|`` below this).
 K_NORMAL = 16
 PLANAR = 0.05
 VERTICAL_NZ = 0.25

@@ -13,7 +13,7 @@ registry
     File suffix -> reader; :data:`SCAN_SUFFIXES` is its list.
 las
     LAS/LAZ reader, :func:`write_las`, :func:`write_labelled_las`,
-    :func:`las_part_records` and :func:`start_las_from_parts` (a project's scans into
+    :func:`~las.las_part_records` and :func:`~las.start_las_from_parts` (a project's scans into
     one file, each scan's records written in place), :func:`stations_of` (which
     station each point of a registered file came from).
 e57
