@@ -58,8 +58,10 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
 autodoc_preserve_defaults = True
 autosummary_generate = False
-# Front-ends' and optional packages that a documented module might import at its top:
-# mocked, so the site builds without them (the core imports them lazily anyway).
+# The optional extras (pye57, pyvista, ifcopenshell, matplotlib) need no mock: the
+# documented modules import them lazily, and the site builds with only ".[docs]"
+# installed. pycc and cccorelib exist only inside CloudCompare: mocked, for any page
+# that documents the plugin.
 autodoc_mock_imports = ["pycc", "cccorelib"]
 
 # Nitpicky (-n): every cross-reference must resolve, so a renamed function that a
