@@ -165,6 +165,8 @@ def read_ouster(p: Path, scan_index: int) -> Scan:
         scan = _frame_scan(p, core, info, frame)
     except InputFileError:
         raise
+    except (AssertionError, AttributeError, IndexError, KeyError, NameError, TypeError):
+        raise  # a bug of ours (or a wrong call into the SDK), not a bad recording
     except Exception as exc:  # ouster-sdk's decoding errors are not one stable type
         raise InputFileError(f"cannot read frame {scan_index} of {p.name!r}: "
                              f"{first_line(exc)}") from exc

@@ -329,3 +329,20 @@ def test_truncated_osf_is_one_error_line_even_from_the_sdk(room_osf, tmp_path, c
     assert code == 2
     assert err == ["error: 'cut.osf' holds no complete frame: the recording is empty or "
                    "truncated"]
+
+
+def test_a_bug_in_the_reader_is_reported_as_a_bug_not_as_a_bad_file(room_osf, tmp_path,
+                                                                    monkeypatch, capsys):
+    """A mistake in our own frame code is no fault of the recording: the bug status."""
+    from glasscore.errors import BUG_STATUS
+    from glasscore.io import ouster
+
+    def broken(*args, **kwargs):
+        raise AttributeError("'NoneType' object has no attribute 'field'")
+
+    path, _, _ = room_osf
+    monkeypatch.setattr(ouster, "_frame_scan", broken)
+    code = main(["detect", str(path), "--out", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == BUG_STATUS, err
+    assert "bug" in err and not (tmp_path / "out").exists()
