@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -389,8 +390,6 @@ def _ends_through(anchor: NDArray[np.bool_], passed: NDArray[np.bool_],
 def _near(holes: NDArray[np.bool_], /, *, along_rows: bool | None = None) -> NDArray[np.bool_]:
     """Per bin of an (H, W) image: within ``LOST_RUN_BINS`` bins of a ``holes`` bin along
     its row (``along_rows`` True), its column (False), or either (None)."""
-    import cv2
-
     side = 2 * LOST_RUN_BINS + 1
     src = holes.astype(np.uint8)
     out = np.zeros(holes.shape, dtype=bool)
@@ -404,8 +403,6 @@ def _near(holes: NDArray[np.bool_], /, *, along_rows: bool | None = None) -> NDA
 def _mostly(part: NDArray[np.bool_], whole: NDArray[np.bool_], /) -> NDArray[np.bool_]:
     """Per bin of an (H, W) image: ``part`` holds at least half of the ``whole`` bins in
     the box of ``2 * LOST_RUN_BINS + 1`` bins a side around it."""
-    import cv2
-
     side = 2 * LOST_RUN_BINS + 1
     n_part = np.asarray(cv2.boxFilter(part.astype(np.float32), -1, (side, side),
                                       normalize=False, borderType=cv2.BORDER_CONSTANT))
