@@ -45,27 +45,52 @@ from glasscore.physics.rays import (
     first_surface,
     typical_intensity,
 )
-from glasscore.physics.walls import Wall, find_walls, sample_normals
+from glasscore.physics.walls import Wall, find_walls, sample_surfaces
 from glasscore.projection import CHUNK, Projection
 from glasscore.result import Candidate
 
 log = logging.getLogger(__name__)
 
 
-def return_solid_angle(proj: Projection, flat_pixels: NDArray[np.integer], /
-                       ) -> NDArray[np.float64]:
+def return_solid_angle(proj: Projection, flat_pixels: NDArray[np.integer], /, *,
+                       counts: NDArray[np.integer] | None = None) -> NDArray[np.float64]:
     """The solid angle (sr) each return at ``flat_pixels`` stands for, measured on the
     scan itself: its bin's solid angle (azimuth step x elevation step x cos elevation)
     shared among the returns the bin holds. So a return's footprint ``r^2 x that``
     follows the scan's own sampling: four rays per bin of a terrestrial scan, one ray
     per bin row of a ring lidar (whose rows span the gap between its rings), or the few
-    points a thinned cloud keeps, without assuming any of them."""
+    points a thinned cloud keeps, without assuming any of them.
+
+    ``counts`` (one per pixel given) are the returns to share among instead of all the
+    bin's: those of its first surface, for a return on it
+    (:class:`~glasscore.physics.walls.SampleSurfaces`). At glass, a bin of a
+    dual-return lidar holds the pane's returns and as many again behind it (the
+    measured glass wall: a reflection on a third to a half of the rays, a return from
+    behind on a sixth to a quarter); shared among all of them the pane's area came out
+    1.5-2 times too small."""
     pix = np.asarray(flat_pixels, dtype=np.int64)
     row = pix // proj.width
     el = np.radians(proj.row_elevations_deg()[row])
     omega = (np.radians(proj.deg_per_px) * np.radians(proj.deg_per_row)
              * np.maximum(np.cos(el), 1e-3))
-    return np.asarray(omega / np.maximum(proj.count.ravel()[pix], 1), dtype=np.float64)
+    n = proj.count.ravel()[pix] if counts is None else np.asarray(counts)
+    return np.asarray(omega / np.maximum(n, 1), dtype=np.float64)
+
+
+def scan_walls(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Projection,
+               rows: NDArray[np.integer], /, *, params: OpeningsParams) -> list[Wall]:
+    """The walls stage on the sample ``rows`` of the points (each in a bin): their first
+    surfaces' normals (:func:`~glasscore.physics.walls.sample_surfaces`), their areas
+    (:func:`return_solid_angle`, a first-surface return sharing its bin with the bin's
+    first-surface returns only) and the search
+    (:func:`~glasscore.physics.walls.find_walls`)."""
+    rel = points[rows] - scanner
+    pix = proj.pixel[rows]
+    surf = sample_surfaces(points, scanner, proj, pix, ranges=np.linalg.norm(rel, axis=1))
+    counts = np.where(surf.on_first, surf.first_count, proj.count.ravel()[pix])
+    return find_walls(rel, surf.normals, params=params,
+                      solid_angle=return_solid_angle(proj, pix, counts=counts),
+                      n_total=int(proj.count.sum()))
 
 
 def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -92,10 +117,7 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     rows = (np.sort(rng.choice(n, size=params.sample_points, replace=False))
             if n > params.sample_points else np.arange(n))
     rows = rows[proj.pixel[rows] >= 0]
-    walls = find_walls(points[rows] - scanner,
-                       sample_normals(points, scanner, proj, proj.pixel[rows]), params=params,
-                       solid_angle=return_solid_angle(proj, proj.pixel[rows]),
-                       n_total=int(proj.count.sum()))
+    walls = scan_walls(points, scanner, proj, rows, params=params)
     if report:
         report(0.3)
     h, w = proj.height, proj.width

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -21,9 +22,10 @@ def hall(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return clean, stress_scene(clean, root / "hall_operator", "operator", seed=0)
 
 
-def _tp(scene: Path, out: Path) -> int:
+def _found(scene: Path, out: Path) -> set[int]:
+    """The ids of the windows found at IoU 0.5."""
     (score,) = run_suite([scene], ["physics"], out, plots=False)["physics"]
-    return score.thresholds[0.5].tp
+    return {m.region_id for m in score.thresholds[0.5].matches}
 
 
 def test_an_operator_before_a_row_of_columns_costs_no_window_in_view(hall, tmp_path):
@@ -31,4 +33,9 @@ def test_an_operator_before_a_row_of_columns_costs_no_window_in_view(hall, tmp_p
     # The operator hides six of the hall's 45 windows; of the others, as many are found
     # as without the operator. Before, the row of columns in front of the curtain wall,
     # half hidden, stood as a wall and hid the curtain wall behind it (11 found, not 16).
-    assert _tp(operator, tmp_path / "op") >= _tp(clean, tmp_path / "clean") - 1
+    hidden = set(json.loads((operator / "scene.json").read_text(encoding="utf-8"))
+                 ["stress"]["hidden_regions"])
+    assert len(hidden) == 6
+    in_view = _found(clean, tmp_path / "clean") - hidden
+    assert len(in_view) >= 20
+    assert len(_found(operator, tmp_path / "op")) >= len(in_view) - 1

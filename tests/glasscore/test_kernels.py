@@ -95,6 +95,16 @@ def test_pixel_sums_and_ring_normals_compiled_equal_numpy():
     b = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, use_numba=False)
     assert np.array_equal(a[3], b[3]) and a[3].sum() == np.count_nonzero(proj.pixel >= 0)
     assert np.allclose(a, b, rtol=1e-12, atol=1e-9)
+    # the nearest return per bin, and the sums of the returns near it
+    ma = kernels.pixel_min_range(pts, proj.pixel, lut, s, h * w, use_numba=True)
+    mb = kernels.pixel_min_range(pts, proj.pixel, lut, s, h * w, use_numba=False)
+    assert np.array_equal(np.isinf(ma), a[3] == 0) and np.allclose(ma, mb, rtol=1e-12)
+    limit = ma * 1.02
+    la = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, limit=limit, use_numba=True)
+    lb = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, limit=limit, use_numba=False)
+    assert np.array_equal(la[3], lb[3]) and np.allclose(la, lb, rtol=1e-12, atol=1e-9)
+    assert np.all(la[3] <= a[3]) and la[3].sum() < a[3].sum()  # some returns lie behind
+    assert np.all(la[3][a[3] > 0] >= 1)  # the nearest always counts
     na = kernels.ring_normals(a, lut, pixels, h, w, use_numba=True)
     nb = kernels.ring_normals(a, lut, pixels, h, w, use_numba=False)
     has = np.any(nb != 0, axis=1)
@@ -102,6 +112,7 @@ def test_pixel_sums_and_ring_normals_compiled_equal_numpy():
     assert np.array_equal(np.any(na != 0, axis=1), has)
     assert np.allclose(na, nb, atol=1e-6)
     assert np.allclose(np.linalg.norm(na[has], axis=1), 1.0, atol=1e-6)
+
 
 
 @needs_numba
@@ -240,6 +251,41 @@ def test_normals_on_a_fine_grid_are_taken_across_half_a_degree():
     assert np.median(np.abs(normals[ok, 0])) > np.cos(np.radians(10))
 
 
+def test_normals_of_a_pane_with_returns_behind_it():
+    """A ring lidar's bins at glass hold the pane's return and, behind it, a reflection
+    or the room seen through. Each bin's normal is its first surface's: the pane's,
+    however many returns lie behind; and a return behind is not on it."""
+    from glasscore.physics.walls import sample_normals
+    from glasscore.projection import project
+
+    rng = np.random.default_rng(3)
+    az, el = np.meshgrid(np.radians(np.arange(-30, 30, 1.2)), np.radians(np.arange(-20, 20, 1.7)))
+    d = np.column_stack([np.cos(el.ravel()) * np.cos(az.ravel()),
+                         np.cos(el.ravel()) * np.sin(az.ravel()), np.sin(el.ravel())])
+    pane = d * (4.0 / d[:, 0] + rng.normal(0.0, 0.02, len(d)))[:, None]
+    # behind half the panes' rays: a return 1-8 m farther along the same ray
+    half = rng.random(len(d)) < 0.5
+    behind = d[half] * (4.0 / d[half, 0] + rng.uniform(1.0, 8.0, half.sum()))[:, None]
+    pts = np.concatenate([pane, behind])
+    s = np.zeros(3)
+    proj = project(pts, s, deg_per_px=1.2, deg_el=1.7, az0_deg=0.6, el0_deg=0.85,
+                   two_pass=False)
+    centre = np.flatnonzero((np.abs(np.degrees(az.ravel())) < 25)
+                            & (np.abs(np.degrees(el.ravel())) < 15))
+    normals = sample_normals(pts, s, proj, proj.pixel[centre],
+                             ranges=np.linalg.norm(pts[centre], axis=1))
+    facing = np.abs(normals[:, 0]) > 0.85
+    assert facing.mean() > 0.9
+    rows = len(pane) + np.arange(np.count_nonzero(half))
+    rows = rows[np.isin(proj.pixel[rows], proj.pixel[centre])]
+    assert len(rows) > 100
+    from glasscore.physics.walls import sample_surfaces
+
+    behind = sample_surfaces(pts, s, proj, proj.pixel[rows],
+                             ranges=np.linalg.norm(pts[rows], axis=1))
+    assert not behind.on_first.any()
+
+
 @needs_numba
 def test_kernels_compile_without_a_writable_cache(monkeypatch):
     """Where numba finds nowhere to write its cache (a read-only install and home), it
@@ -260,3 +306,4 @@ def test_kernels_compile_without_a_writable_cache(monkeypatch):
     a = kernels.hypothesis_weights(*args, 0.05, 0.85, use_numba=True)
     b = kernels.hypothesis_weights(*args, 0.05, 0.85, use_numba=False)
     assert np.allclose(a, b, rtol=1e-12) and b.max() > 0
+

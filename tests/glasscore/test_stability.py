@@ -178,16 +178,13 @@ REAL_ROOM = Path(__file__).parents[2].parent / "shared" / "realdata" / "room_sca
 def _walls(points: np.ndarray, scanner: np.ndarray) -> list:
     """The physics method's wall planes, found as :func:`detect_openings` finds them."""
     from glasscore.params import get_preset
-    from glasscore.physics.method import find_walls, return_solid_angle, sample_normals
+    from glasscore.physics.method import scan_walls
     from glasscore.pipeline import project_for
 
     p = get_preset("physics")
     proj = project_for(points, scanner, p)
     rows = np.arange(len(points))[proj.pixel >= 0]
-    return find_walls(points[rows] - scanner, sample_normals(points, scanner, proj,
-                                                            proj.pixel[rows]),
-                      params=p.openings, solid_angle=return_solid_angle(proj, proj.pixel[rows]),
-                      n_total=int(proj.count.sum()))
+    return scan_walls(points, scanner, proj, rows, params=p.openings)
 
 
 def test_a_real_rooms_walls_do_not_depend_on_a_millimetre():
