@@ -98,6 +98,43 @@ def in_rectangle_slab(points_rel: NDArray[np.floating], rect: Rectangle, /, *, g
             & (np.abs(dv) <= rect.height_m / 2 + grow_m))
 
 
+def pane_layer(points_rel: NDArray[np.floating], rect: Rectangle, /, *, tol: float,
+               slab_m: float) -> NDArray[np.bool_]:
+    """Which of the points (all within ``slab_m`` of ``rect``'s plane) lie on the pane:
+    the most populated layer of their distances from the plane, within the spread of
+    its own points.
+
+    The layer is found among the points inside the rectangle (all points where fewer
+    than 10 lie inside): the peak of their distances in bins of ``tol`` / 2 (three bins
+    summed), refined to the median of the points within ``tol`` of it. Its band is
+    three robust standard deviations (1.4826 x the median absolute deviation of the
+    points within ``2 tol``) of those points, at least ``tol`` and at most ``slab_m``.
+    So the band follows the scan's own range noise (2 mm on a TLS, 2-3 cm on a ring
+    lidar) and the pane's own place: a shop window's glass 0.1-0.2 m behind the
+    facade's plane, a curtain wall's in it. What else the slab holds (the wall around
+    the rectangle, frames and mullions before the glass, reflections and the room close
+    behind it) is not the pane's.
+    """
+    rel = np.asarray(points_rel, dtype=np.float64) - rect.center
+    d = rel @ rect.normal
+    if len(d) == 0:
+        return np.zeros(0, dtype=bool)
+    inside = ((np.abs(rel @ rect.u) <= rect.width_m / 2)
+              & (np.abs(rel @ rect.v) <= rect.height_m / 2))
+    base = d[inside] if np.count_nonzero(inside) >= 10 else d
+    step = tol / 2
+    edges = np.arange(-slab_m - step, slab_m + 2 * step, step)
+    hist, _ = np.histogram(base, bins=edges)
+    peak = int(np.argmax(np.convolve(hist, np.ones(3), mode="same")))
+    d0 = (edges[peak] + edges[peak + 1]) / 2
+    near = base[np.abs(base - d0) <= tol]
+    d0 = float(np.median(near)) if len(near) else d0
+    close = base[np.abs(base - d0) <= 2 * tol]
+    sigma = 1.4826 * float(np.median(np.abs(close - d0))) if len(close) else 0.0
+    band = min(max(3.0 * sigma, tol), slab_m)
+    return np.asarray(np.abs(d - d0) <= band)
+
+
 def weighted_median(values: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
     """The median of ``values`` weighted by ``weights``."""
     order = np.argsort(values)

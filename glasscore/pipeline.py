@@ -27,7 +27,12 @@ from numpy.typing import NDArray
 from glasscore.checks import as_points, as_position, check_scanner_near, finite_bounds
 from glasscore.errors import EmptyCloudError, ScannerPositionError
 from glasscore.frustum import grow_box, region_indices
-from glasscore.geometry import in_rectangle_slab, rectangle_from_points, rectangle_from_polygon
+from glasscore.geometry import (
+    in_rectangle_slab,
+    pane_layer,
+    rectangle_from_points,
+    rectangle_from_polygon,
+)
 from glasscore.images import clahe, edges, to_uint8
 from glasscore.params import Method, Params, get_preset
 from glasscore.physics import auto_deg_per_px, auto_grid, detect_openings, to_candidate
@@ -285,6 +290,10 @@ def _detect_openings(pts: NDArray[np.float64], s: NDArray[np.float64], proj: Any
         for cand, op, idx in zip(candidates, openings, regions, strict=True):
             keep = idx[in_rectangle_slab(pts[idx] - s, op.rect, grow_m=p.label.grow_m,
                                          slab_m=p.label.slab_m)]
+            if op.kind == "glass":
+                # Glass is the pane's own layer of returns, not all the slab holds.
+                keep = keep[pane_layer(pts[keep] - s, op.rect, tol=p.openings.plane_tol_m,
+                                       slab_m=p.label.slab_m)]
             if (op.kind == "glass" and typical is not None and intensity is not None
                     and p.openings.dim_returns):
                 # Glass returns dim: what comes back bright for its incidence there is

@@ -146,3 +146,46 @@ def test_region_indices_equal_bruteforce():
         want = np.flatnonzero((pixel >= 0) & (rows >= r0) & (rows <= r1)
                               & (cols >= c0) & (cols <= c1))
         assert np.array_equal(np.sort(idx), want)
+
+
+@pytest.mark.parametrize(("pane_depth", "noise"), [(0.0, 0.002), (0.13, 0.002), (0.0, 0.025),
+                                                   (0.15, 0.03)])
+def test_pane_layer_keeps_the_panes_returns_only(pane_depth, noise):
+    """A window 4 m before the scanner: its pane ``pane_depth`` behind the wall's plane
+    (a shop window's recess) with the scan's range noise, the wall around it, a frame
+    0.08 m before the glass, a reflection layer and the room close behind. Only the
+    pane's returns are its glass."""
+    from glasscore.geometry import in_rectangle_slab, pane_layer, rectangle_from_points
+
+    rng = np.random.default_rng(7)
+
+    def layer(n, depth, u_half, v_half, sd):
+        u, v = rng.uniform(-u_half, u_half, n), rng.uniform(-v_half, v_half, n)
+        return np.column_stack([-4.0 - depth + rng.normal(0, sd, n), u, 1.0 + v])
+
+    pane = layer(600, pane_depth, 0.6, 0.8, noise)
+    wall = layer(2000, 0.0, 0.75, 0.95, noise)
+    wall = wall[(np.abs(wall[:, 1]) > 0.6) | (np.abs(wall[:, 2] - 1.0) > 0.8)]  # the margin
+    frame = layer(80, pane_depth - 0.08, 0.6, 0.8, noise)
+    frame = frame[np.abs(frame[:, 1]) > 0.55]
+    ghosts = layer(150, pane_depth + 0.2, 0.6, 0.8, noise)
+    pts = np.concatenate([pane, wall, frame, ghosts])
+    truth = np.zeros(len(pts), dtype=bool)
+    truth[:len(pane)] = True
+    rect = rectangle_from_points(pane * [0, 1, 1] + [-4.0, 0, 0],
+                                 plane_point=np.array([-4.0, 0.0, 1.0]),
+                                 plane_normal=np.array([1.0, 0.0, 0.0]))
+    slab = in_rectangle_slab(pts, rect, grow_m=0.15, slab_m=0.25)
+    assert slab[truth].all() and slab[~truth].sum() > 300  # the slab holds them all
+    on = np.zeros(len(pts), dtype=bool)
+    on[np.flatnonzero(slab)] = pane_layer(pts[slab], rect, tol=0.04, slab_m=0.25)
+    assert on[truth].mean() > 0.97
+    n_wall = len(wall)
+    in_wall = np.zeros(len(pts), dtype=bool)
+    in_wall[len(pane):len(pane) + n_wall] = True
+    others = ~truth & ~in_wall  # the frame, the reflections and the room behind
+    assert np.count_nonzero(on & others) < 0.05 * np.count_nonzero(others)
+    if pane_depth > 0:  # a recessed pane: the wall around it is not its glass either
+        assert np.count_nonzero(on & in_wall) < 0.05 * n_wall
+    # (a pane in the wall's own plane shares it with the wall: the margin, where the
+    # rectangle may have fallen short of the pane, keeps the points on that plane)
