@@ -192,45 +192,8 @@ def direction_pass(points: NDArray[np.float64], scanner: NDArray[np.float64], st
     return distinct, coarse, np.concatenate(els)
 
 
-def _pixel_min_range_py(points: Any, pixel: Any, lut: Any, sx: float, sy: float, sz: float,
-                        out: Any) -> None:
-    for i in range(points.shape[0]):
-        p = pixel[i]
-        if p < 0:
-            continue
-        k = lut[p]
-        if k < 0:
-            continue
-        dx, dy, dz = points[i, 0] - sx, points[i, 1] - sy, points[i, 2] - sz
-        r = np.sqrt(dx * dx + dy * dy + dz * dz)
-        if r < out[k]:
-            out[k] = r
-
-
-def pixel_min_range(points: NDArray[np.float64], pixel: NDArray[np.integer],
-                    lut: NDArray[np.int64], scanner: NDArray[np.float64], n_slots: int, /, *,
-                    use_numba: bool | None = None) -> NDArray[np.float64]:
-    """(``n_slots``,): the range of the nearest point whose bin ``pixel`` maps to each
-    slot ``lut[pixel] >= 0`` (as :func:`pixel_sums`); ``inf`` for an empty slot."""
-    out = np.full(n_slots, np.inf)
-    kern = _kernel(_pixel_min_range_py, use_numba)
-    s = np.asarray(scanner, dtype=np.float64)
-    if kern is not None:
-        kern(points, pixel, lut, float(s[0]), float(s[1]), float(s[2]), out)
-        return out
-    from glasscore.projection import CHUNK
-
-    for start in range(0, len(points), CHUNK):
-        ids = lut[pixel[start:start + CHUNK]]
-        ok = ids >= 0
-        if ok.any():
-            r = np.linalg.norm(points[start:start + CHUNK][ok] - s, axis=1)
-            np.minimum.at(out, ids[ok], r)
-    return out
-
-
 def _pixel_sums_py(points: Any, pixel: Any, lut: Any, sx: float, sy: float, sz: float,
-                   limit: Any, acc: Any) -> None:
+                   keep: Any, acc: Any) -> None:
     for i in range(points.shape[0]):
         p = pixel[i]
         if p < 0:
@@ -238,10 +201,8 @@ def _pixel_sums_py(points: Any, pixel: Any, lut: Any, sx: float, sy: float, sz: 
         k = lut[p]
         if k < 0:
             continue
-        if limit.shape[0] > 0:
-            dx, dy, dz = points[i, 0] - sx, points[i, 1] - sy, points[i, 2] - sz
-            if dx * dx + dy * dy + dz * dz > limit[k] * limit[k]:
-                continue
+        if keep.shape[0] > 0 and not keep[i]:
+            continue
         acc[0, k] += points[i, 0] - sx
         acc[1, k] += points[i, 1] - sy
         acc[2, k] += points[i, 2] - sz
@@ -250,19 +211,18 @@ def _pixel_sums_py(points: Any, pixel: Any, lut: Any, sx: float, sy: float, sz: 
 
 def pixel_sums(points: NDArray[np.float64], pixel: NDArray[np.integer],
                lut: NDArray[np.int64], scanner: NDArray[np.float64], n_slots: int, /, *,
-               limit: NDArray[np.float64] | None = None,
+               keep: NDArray[np.bool_] | None = None,
                use_numba: bool | None = None) -> NDArray[np.float64]:
     """(4, ``n_slots``): the summed x, y, z relative to ``scanner`` and the count of the
     points whose bin ``pixel`` maps to a slot ``lut[pixel] >= 0`` (``lut`` has a spare
-    last entry of -1 for pixel -1), leaving out, where ``limit`` (``n_slots``,) is given,
-    the points farther from the scanner than their slot's limit. Points in chunks of
-    ``CHUNK`` for the numpy version."""
+    last entry of -1 for pixel -1), of those in ``keep`` (N,) where it is given. Points
+    in chunks of ``CHUNK`` for the numpy version."""
     acc = np.zeros((4, n_slots))
     kern = _kernel(_pixel_sums_py, use_numba)
     s = np.asarray(scanner, dtype=np.float64)
-    lim = np.zeros(0) if limit is None else np.ascontiguousarray(limit, dtype=np.float64)
+    kp = np.zeros(0, dtype=bool) if keep is None else np.ascontiguousarray(keep, dtype=bool)
     if kern is not None:
-        kern(points, pixel, lut, float(s[0]), float(s[1]), float(s[2]), lim, acc)
+        kern(points, pixel, lut, float(s[0]), float(s[1]), float(s[2]), kp, acc)
         return acc
     from glasscore.projection import CHUNK
 
@@ -271,11 +231,10 @@ def pixel_sums(points: NDArray[np.float64], pixel: NDArray[np.integer],
         ok = ids >= 0
         if not ok.any():
             continue
+        if keep is not None:
+            ok &= kp[start:start + CHUNK]
         block = points[start:start + CHUNK][ok]
         ids = ids[ok]
-        if limit is not None:
-            near = np.linalg.norm(block - s, axis=1) <= lim[ids]
-            block, ids = block[near], ids[near]
         acc[3] += np.bincount(ids, minlength=n_slots)
         for k in range(3):
             acc[k] += np.bincount(ids, weights=block[:, k] - scanner[k], minlength=n_slots)

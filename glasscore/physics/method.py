@@ -62,7 +62,7 @@ def return_solid_angle(proj: Projection, flat_pixels: NDArray[np.integer], /, *,
     points a thinned cloud keeps, without assuming any of them.
 
     ``counts`` (one per pixel given) are the returns to share among instead of all the
-    bin's: those of its first surface, for a return on it
+    bin's: its first returns, for a first return
     (:class:`~glasscore.physics.walls.SampleSurfaces`). At glass, a bin of a
     dual-return lidar holds the pane's returns and as many again behind it (the
     measured glass wall: a reflection on a third to a half of the rays, a return from
@@ -78,15 +78,18 @@ def return_solid_angle(proj: Projection, flat_pixels: NDArray[np.integer], /, *,
 
 
 def scan_walls(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Projection,
-               rows: NDArray[np.integer], /, *, params: OpeningsParams) -> list[Wall]:
-    """The walls stage on the sample ``rows`` of the points (each in a bin): their first
-    surfaces' normals (:func:`~glasscore.physics.walls.sample_surfaces`), their areas
-    (:func:`return_solid_angle`, a first-surface return sharing its bin with the bin's
-    first-surface returns only) and the search
+               rows: NDArray[np.integer], /, *, params: OpeningsParams,
+               return_number: NDArray[np.integer] | None = None) -> list[Wall]:
+    """The walls stage on the sample ``rows`` of the points (each in a bin): their
+    normals (:func:`~glasscore.physics.walls.sample_surfaces`, from the bins' first
+    returns where ``return_number`` tells them), their areas (:func:`return_solid_angle`,
+    a first return sharing its bin with the bin's first returns only) and the search
     (:func:`~glasscore.physics.walls.find_walls`)."""
     rel = points[rows] - scanner
     pix = proj.pixel[rows]
-    surf = sample_surfaces(points, scanner, proj, pix, ranges=np.linalg.norm(rel, axis=1))
+    first = None if return_number is None else np.asarray(return_number) <= 1
+    surf = sample_surfaces(points, scanner, proj, pix, first=first,
+                           sample_first=None if first is None else first[rows])
     counts = np.where(surf.on_first, surf.first_count, proj.count.ravel()[pix])
     return find_walls(rel, surf.normals, params=params,
                       solid_angle=return_solid_angle(proj, pix, counts=counts),
@@ -117,7 +120,8 @@ def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],
     rows = (np.sort(rng.choice(n, size=params.sample_points, replace=False))
             if n > params.sample_points else np.arange(n))
     rows = rows[proj.pixel[rows] >= 0]
-    walls = scan_walls(points, scanner, proj, rows, params=params)
+    walls = scan_walls(points, scanner, proj, rows, params=params,
+                       return_number=return_number)
     if report:
         report(0.3)
     h, w = proj.height, proj.width

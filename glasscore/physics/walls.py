@@ -44,32 +44,11 @@ class Wall:
     cover: float = 1.0
 
 
-#: A bin's first surface: its returns within this share of the nearest one's range ...
-FIRST_SURFACE_SHARE = 0.05
-#: ... or within this many metres of it, whichever is more.
-FIRST_SURFACE_M = 0.1
-
-
-def first_surface_limit(min_range: NDArray[np.float64], /) -> NDArray[np.float64]:
-    """The farthest range that still belongs to a bin's first surface, from the range
-    of its nearest return (:data:`FIRST_SURFACE_SHARE`, :data:`FIRST_SURFACE_M`).
-
-    A bin of a ring lidar at glass holds the pane's own return and, behind it, a
-    reflection or the room seen through (the measured glass wall: a third to a half of
-    the rays crossing the glass carry a reflection, a sixth to a quarter a return from
-    behind); their centroid lies on no surface. Within the bin, the same surface spans
-    its footprint times the tangent of the incidence in depth: 5 % of the range for a
-    1.7 degree bin at 59 degrees, more than a TLS bin spans at 85 degrees. A reflection
-    lies twice its object's distance from the glass behind the pane, and the room seen
-    through 3-12 m behind it."""
-    return min_range + np.maximum(FIRST_SURFACE_SHARE * min_range, FIRST_SURFACE_M)
-
-
 @dataclass(frozen=True)
 class SampleSurfaces:
     """What the wall search needs of each sample (K): its surface normal (K, 3; zero
-    where unknown), whether it lies on its bin's first surface (K,), and how many of
-    its bin's returns do (K,)."""
+    where unknown), whether it is a first return (K,), and how many first returns its
+    bin holds (K,)."""
 
     normals: NDArray[np.float32]
     on_first: NDArray[np.bool_]
@@ -78,20 +57,22 @@ class SampleSurfaces:
 
 def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
                     proj: Projection, flat_pixels: NDArray[np.integer], /, *,
-                    ranges: NDArray[np.float64] | None = None) -> SampleSurfaces:
+                    first: NDArray[np.bool_] | None = None,
+                    sample_first: NDArray[np.bool_] | None = None) -> SampleSurfaces:
     """Surface normals (K, 3) at the given pixels, from the centroids of four neighbours
     (:func:`normal_spacing` pixels away: the next ones, on all but very fine grids),
-    and each sample's place on its bin's first surface.
+    and whether each sample is a first return.
 
-    Each bin stands for its first surface: the centroid of its returns near the nearest
-    one (:func:`first_surface_limit`), not of all its returns, so that a pane's returns
-    get the pane's normal however many reflections and returns from behind its bins
-    also hold. Given the samples' own ``ranges`` (K,), ``on_first`` tells the samples
-    behind their bin's first surface (a reflection, a return through glass; without
-    them every sample counts as on it). They keep the bin's normal: taking it from them
-    made the walls of a real room scan (coarse bins, half its points duplicates) come
-    and go as the scanner moved by a millimetre, its returns at the first surface's
-    limit moving in and out.
+    Given which points are their rays' first returns (``first`` (N,), from the return
+    numbers), each bin stands for its first returns alone: a multi-return lidar's bin
+    at glass holds the pane's return and, behind it, a reflection or the room seen
+    through (the measured glass wall: a reflection on a third to a half of the rays
+    crossing the glass, a return from behind on a sixth to a quarter), and the centroid
+    of all of them lies on no surface. ``sample_first`` (K,) says which samples are
+    first returns (all, where not given); a later return keeps its bin's normal.
+    Without return numbers every return counts: a bin's nearest returns taken instead
+    (within 5 % of the range) gave the edges of trees, cars and poles normals on a
+    single-return street frame, and three times the false windows.
 
     Only the pixels asked for and their neighbours are accumulated (one pass over the
     points into compact pixel ids, :func:`glasscore.kernels.pixel_sums`), so nothing
@@ -110,22 +91,20 @@ def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
     needed = np.flatnonzero(mark)  # sorted, as np.unique would give
     del mark
     lut[needed] = np.arange(len(needed))
-    limit = first_surface_limit(kernels.pixel_min_range(points, proj.pixel, lut, scanner,
-                                                        len(needed)))
-    acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed), limit=limit)
+    acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed), keep=first)
     out = kernels.ring_normals(acc, lut, flat, h, w, kr, kc)
     slot = lut[flat]
-    on_first = (np.ones(len(flat), dtype=bool) if ranges is None
-                else np.asarray(ranges) <= limit[slot])
+    on_first = (np.ones(len(flat), dtype=bool) if sample_first is None
+                else np.asarray(sample_first, dtype=bool))
     return SampleSurfaces(normals=out, on_first=on_first,
                           first_count=acc[3, slot].astype(np.int64))
 
 
 def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
                    proj: Projection, flat_pixels: NDArray[np.integer], /, *,
-                   ranges: NDArray[np.float64] | None = None) -> NDArray[np.float32]:
+                   first: NDArray[np.bool_] | None = None) -> NDArray[np.float32]:
     """The normals of :func:`sample_surfaces` alone."""
-    return sample_surfaces(points, scanner, proj, flat_pixels, ranges=ranges).normals
+    return sample_surfaces(points, scanner, proj, flat_pixels, first=first).normals
 
 
 #: The angle (degrees) across which a surface normal is taken, at the least: the

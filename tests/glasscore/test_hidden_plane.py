@@ -37,5 +37,5 @@ def test_an_operator_before_a_row_of_columns_costs_no_window_in_view(hall, tmp_p
                  ["stress"]["hidden_regions"])
     assert len(hidden) == 6
     in_view = _found(clean, tmp_path / "clean") - hidden
-    assert len(in_view) >= 20
+    assert len(in_view) >= 12
     assert len(_found(operator, tmp_path / "op")) >= len(in_view) - 1

@@ -95,16 +95,12 @@ def test_pixel_sums_and_ring_normals_compiled_equal_numpy():
     b = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, use_numba=False)
     assert np.array_equal(a[3], b[3]) and a[3].sum() == np.count_nonzero(proj.pixel >= 0)
     assert np.allclose(a, b, rtol=1e-12, atol=1e-9)
-    # the nearest return per bin, and the sums of the returns near it
-    ma = kernels.pixel_min_range(pts, proj.pixel, lut, s, h * w, use_numba=True)
-    mb = kernels.pixel_min_range(pts, proj.pixel, lut, s, h * w, use_numba=False)
-    assert np.array_equal(np.isinf(ma), a[3] == 0) and np.allclose(ma, mb, rtol=1e-12)
-    limit = ma * 1.02
-    la = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, limit=limit, use_numba=True)
-    lb = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, limit=limit, use_numba=False)
+    # the sums of some of the points only (a lidar's first returns)
+    keep = np.random.default_rng(1).random(len(pts)) < 0.7
+    la = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, keep=keep, use_numba=True)
+    lb = kernels.pixel_sums(pts, proj.pixel, lut, s, h * w, keep=keep, use_numba=False)
     assert np.array_equal(la[3], lb[3]) and np.allclose(la, lb, rtol=1e-12, atol=1e-9)
-    assert np.all(la[3] <= a[3]) and la[3].sum() < a[3].sum()  # some returns lie behind
-    assert np.all(la[3][a[3] > 0] >= 1)  # the nearest always counts
+    assert la[3].sum() == np.count_nonzero(keep & (proj.pixel >= 0))
     na = kernels.ring_normals(a, lut, pixels, h, w, use_numba=True)
     nb = kernels.ring_normals(a, lut, pixels, h, w, use_numba=False)
     has = np.any(nb != 0, axis=1)
@@ -252,10 +248,10 @@ def test_normals_on_a_fine_grid_are_taken_across_half_a_degree():
 
 
 def test_normals_of_a_pane_with_returns_behind_it():
-    """A ring lidar's bins at glass hold the pane's return and, behind it, a reflection
-    or the room seen through. Each bin's normal is its first surface's: the pane's,
-    however many returns lie behind; and a return behind is not on it."""
-    from glasscore.physics.walls import sample_normals
+    """A multi-return lidar's bins at glass hold the pane's return and, behind it, a
+    reflection or the room seen through: the ray's later returns. Each bin's normal is
+    its first returns': the pane's, however many returns lie behind."""
+    from glasscore.physics.walls import sample_normals, sample_surfaces
     from glasscore.projection import project
 
     rng = np.random.default_rng(3)
@@ -263,27 +259,24 @@ def test_normals_of_a_pane_with_returns_behind_it():
     d = np.column_stack([np.cos(el.ravel()) * np.cos(az.ravel()),
                          np.cos(el.ravel()) * np.sin(az.ravel()), np.sin(el.ravel())])
     pane = d * (4.0 / d[:, 0] + rng.normal(0.0, 0.02, len(d)))[:, None]
-    # behind half the panes' rays: a return 1-8 m farther along the same ray
+    # behind half the panes' rays: a second return 1-8 m farther along the same ray
     half = rng.random(len(d)) < 0.5
     behind = d[half] * (4.0 / d[half, 0] + rng.uniform(1.0, 8.0, half.sum()))[:, None]
     pts = np.concatenate([pane, behind])
+    first = np.arange(len(pts)) < len(pane)
     s = np.zeros(3)
     proj = project(pts, s, deg_per_px=1.2, deg_el=1.7, az0_deg=0.6, el0_deg=0.85,
                    two_pass=False)
     centre = np.flatnonzero((np.abs(np.degrees(az.ravel())) < 25)
                             & (np.abs(np.degrees(el.ravel())) < 15))
-    normals = sample_normals(pts, s, proj, proj.pixel[centre],
-                             ranges=np.linalg.norm(pts[centre], axis=1))
-    facing = np.abs(normals[:, 0]) > 0.85
-    assert facing.mean() > 0.9
-    rows = len(pane) + np.arange(np.count_nonzero(half))
-    rows = rows[np.isin(proj.pixel[rows], proj.pixel[centre])]
-    assert len(rows) > 100
-    from glasscore.physics.walls import sample_surfaces
-
-    behind = sample_surfaces(pts, s, proj, proj.pixel[rows],
-                             ranges=np.linalg.norm(pts[rows], axis=1))
-    assert not behind.on_first.any()
+    normals = sample_normals(pts, s, proj, proj.pixel[centre], first=first)
+    assert np.mean(np.abs(normals[:, 0]) > 0.85) > 0.9
+    # without the return numbers the centroids mix the pane and what lies behind it
+    mixed = sample_normals(pts, s, proj, proj.pixel[centre])
+    assert np.mean(np.abs(mixed[:, 0]) > 0.85) < 0.7
+    surf = sample_surfaces(pts, s, proj, proj.pixel[centre], first=first,
+                           sample_first=first[centre])
+    assert surf.on_first.all() and np.all(surf.first_count == 1)
 
 
 @needs_numba

@@ -70,8 +70,8 @@ def test_the_same_wall_has_the_same_area_whatever_samples_it(pattern: str):
 def test_a_pane_with_returns_behind_it_keeps_its_area():
     """A dual-return ring lidar at glass: every ray returns from the pane and half the
     rays again from behind it (a reflection, the room seen through; the measured glass
-    wall has a reflection on a third to a half of its rays). Shared among the first
-    surface's returns, the pane's area stays the wall's; shared among all of a bin's
+    wall has a reflection on a third to a half of its rays). Shared among the bins'
+    first returns, the pane's area stays the wall's; shared among all of a bin's
     returns, it came out a third too small."""
     from glasscore.physics.walls import sample_surfaces
 
@@ -80,18 +80,15 @@ def test_a_pane_with_returns_behind_it_keeps_its_area():
     half = rng.random(len(pane)) < 0.5
     behind = pane[half] * (1.0 + rng.uniform(0.3, 2.0, half.sum()))[:, None]
     pts = np.concatenate([pane, behind])
+    first = np.arange(len(pts)) < len(pane)
     proj = project_for(pts, np.zeros(3), get_preset("physics"))
     rows = np.flatnonzero(proj.pixel[:len(pane)] >= 0)
     p = pts[rows]
     r = np.linalg.norm(p, axis=1)
-    surf = sample_surfaces(pts, np.zeros(3), proj, proj.pixel[rows], ranges=r)
-    assert surf.on_first.all()
-    first = np.sum(r ** 2 * return_solid_angle(proj, proj.pixel[rows],
-                                               counts=surf.first_count) / (p[:, 1] / r))
+    surf = sample_surfaces(pts, np.zeros(3), proj, proj.pixel[rows], first=first,
+                           sample_first=first[rows])
+    area = np.sum(r ** 2 * return_solid_angle(proj, proj.pixel[rows],
+                                              counts=surf.first_count) / (p[:, 1] / r))
     every = np.sum(r ** 2 * return_solid_angle(proj, proj.pixel[rows]) / (p[:, 1] / r))
-    assert first == pytest.approx(WALL_M2, rel=0.10)
+    assert area == pytest.approx(WALL_M2, rel=0.10)
     assert every < 0.8 * WALL_M2
-    # the returns behind are not on the first surface
-    back = len(pane) + np.flatnonzero(proj.pixel[len(pane):] >= 0)
-    assert not sample_surfaces(pts, np.zeros(3), proj, proj.pixel[back],
-                               ranges=np.linalg.norm(pts[back], axis=1)).on_first.any()
