@@ -32,6 +32,13 @@ log = logging.getLogger("glasscore.io")  # the package's name, as its messages a
 LAS_CHUNK = 2_000_000
 
 
+def plausible_returns(return_number: NDArray[np.integer[Any]], /) -> bool:
+    """Whether LAS return numbers can be the echoes of pulses: none is 0 (the format
+    numbers them from 1), and there are at least as many first returns as later ones
+    (each pulse with a second echo has a first). Random or shuffled fields fail both."""
+    counts = np.bincount(np.asarray(return_number, dtype=np.intp), minlength=2)
+    return bool(counts[0] == 0 and counts[1] >= counts[2:].sum())
+
 def _laz_errors() -> tuple[type[BaseException], ...]:
     """The LAZ backends' own error classes (a truncated or corrupt LAZ raises these, not
     a laspy error)."""
@@ -100,8 +107,13 @@ def read_las(p: Path) -> Scan:
         intensity = raw.astype(np.float32)
         intensity /= np.float32(65535.0)  # in place: no second 4-byte-per-point array
     # Only a file with later echoes says anything by its return numbers (many writers
-    # leave them 0, or 1 everywhere).
+    # leave them 0, or 1 everywhere), and only if they can be echoes of pulses.
     returns = echo if echo.size and int(echo.max()) > 1 else None
+    if returns is not None and not plausible_returns(returns):
+        log.warning("%s: its return numbers cannot be pulses' echoes (fewer first "
+                    "returns than later ones, or returns numbered 0): reading it as "
+                    "single echoes", p.name)
+        returns = None
     stations = stations_of(psid, gps if gps.size else None)
     del psid, gps
     return Scan(points=pts, intensity=intensity, scanner=None, source=p,

@@ -328,3 +328,27 @@ def test_e57_read_in_blocks_equals_pye57_read_scan(tmp_path, monkeypatch, chunk)
     lo, hi = limits
     assert hi > lo
     assert np.allclose(got.intensity, (raw - lo) / (hi - lo), atol=1e-6)
+
+
+def test_return_numbers_are_read_only_where_they_can_be_echoes(tmp_path):
+    """A dual-return file's numbers are read; a file whose return numbers are random
+    (a shuffled or garbage field) reads as single echoes, so the detector does not
+    take three quarters of its points for later echoes."""
+
+    import glasscore
+    from glasscore.io.las import plausible_returns
+
+    rng = np.random.default_rng(0)
+    n = 2_000
+    dual = np.where(rng.random(n) < 0.3, 2, 1).astype(np.uint8)
+    assert plausible_returns(dual)
+    assert not plausible_returns(rng.integers(0, 8, n).astype(np.uint8))
+    assert not plausible_returns(np.where(dual == 2, 2, 0).astype(np.uint8))
+    for name, rn in (("dual", dual), ("random", rng.integers(1, 8, n).astype(np.uint8))):
+        las = laspy.create(point_format=1, file_version="1.2")
+        las.x, las.y, las.z = rng.uniform(-5, 5, (3, n))
+        las.return_number = rn
+        las.number_of_returns = np.maximum(rn, 1)
+        las.write(tmp_path / f"{name}.las")
+    assert np.array_equal(glasscore.read_scan(tmp_path / "dual.las").return_number, dual)
+    assert glasscore.read_scan(tmp_path / "random.las").return_number is None
