@@ -73,3 +73,18 @@ def test_an_unknown_stress_is_refused_before_any_work(scenes: Path, tmp_path: Pa
                  "--out", str(tmp_path / "r")]) == 2
     assert "unknown stress" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_the_ring64_suite_is_single_frames_of_the_ring_lidar():
+    """The held-out independent 64-ring simulation's counterpart: the ordinary layouts
+    as single frames of the 64-ring pattern with the calibrated glass, not TLS scans."""
+    from glasscore.evaluation.suite import load_suite
+
+    suites = Path(__file__).resolve().parents[2] / "evaluation" / "suites"
+    name, specs = load_suite(suites / "ring64.json")
+    assert name == "ring64" and len(specs) == 11
+    assert {s.layout for s in specs} == {"office", "hall", "corridor", "mirror_room",
+                                         "apartment"}
+    for s in specs:
+        assert s.options.get("pattern") == "ring64" and s.step_deg == 0.6
+        assert s.options.get("physics") == "real-glass-64"
