@@ -39,6 +39,7 @@ def plausible_returns(return_number: NDArray[np.integer[Any]], /) -> bool:
     counts = np.bincount(np.asarray(return_number, dtype=np.intp), minlength=2)
     return bool(counts[0] == 0 and counts[1] >= counts[2:].sum())
 
+
 def _laz_errors() -> tuple[type[BaseException], ...]:
     """The LAZ backends' own error classes (a truncated or corrupt LAZ raises these, not
     a laspy error)."""

@@ -88,9 +88,10 @@ def scan_walls(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: 
     rel = points[rows] - scanner
     pix = proj.pixel[rows]
     first = None if return_number is None else np.asarray(return_number) <= 1
-    surf = sample_surfaces(points, scanner, proj, pix, first=first,
-                           sample_first=None if first is None else first[rows])
-    counts = np.where(surf.on_first, surf.first_count, proj.count.ravel()[pix])
+    surf = sample_surfaces(points, scanner, proj, pix, first=first)
+    # a later return shares its bin with all the bin's returns
+    counts = (surf.first_count if first is None
+              else np.where(first[rows], surf.first_count, proj.count.ravel()[pix]))
     return find_walls(rel, surf.normals, params=params,
                       solid_angle=return_solid_angle(proj, pix, counts=counts),
                       n_total=int(proj.count.sum()))

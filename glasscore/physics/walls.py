@@ -47,32 +47,29 @@ class Wall:
 @dataclass(frozen=True)
 class SampleSurfaces:
     """What the wall search needs of each sample (K): its surface normal (K, 3; zero
-    where unknown), whether it is a first return (K,), and how many first returns its
-    bin holds (K,)."""
+    where unknown) and how many first returns its bin holds (K,; all its returns
+    where the scan has no return numbers)."""
 
     normals: NDArray[np.float32]
-    on_first: NDArray[np.bool_]
     first_count: NDArray[np.int64]
 
 
 def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
                     proj: Projection, flat_pixels: NDArray[np.integer], /, *,
-                    first: NDArray[np.bool_] | None = None,
-                    sample_first: NDArray[np.bool_] | None = None) -> SampleSurfaces:
+                    first: NDArray[np.bool_] | None = None) -> SampleSurfaces:
     """Surface normals (K, 3) at the given pixels, from the centroids of four neighbours
     (:func:`normal_spacing` pixels away: the next ones, on all but very fine grids),
-    and whether each sample is a first return.
+    and the first returns of each sample's bin.
 
     Given which points are their rays' first returns (``first`` (N,), from the return
     numbers), each bin stands for its first returns alone: a multi-return lidar's bin
     at glass holds the pane's return and, behind it, a reflection or the room seen
     through (the measured glass wall: a reflection on a third to a half of the rays
     crossing the glass, a return from behind on a sixth to a quarter), and the centroid
-    of all of them lies on no surface. ``sample_first`` (K,) says which samples are
-    first returns (all, where not given); a later return keeps its bin's normal.
+    of all of them lies on no surface. A later return keeps its bin's normal.
     Without return numbers every return counts: a bin's nearest returns taken instead
-    (within 5 % of the range) gave the edges of trees, cars and poles normals on a
-    single-return street frame, and three times the false windows.
+    (within 5 % of the range) raised the false windows of the six single-return Ouster
+    street frames from 66 to 83 (6 to 17 on the shop-front frame).
 
     Only the pixels asked for and their neighbours are accumulated (one pass over the
     points into compact pixel ids, :func:`glasscore.kernels.pixel_sums`), so nothing
@@ -92,12 +89,8 @@ def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
     del mark
     lut[needed] = np.arange(len(needed))
     acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed), keep=first)
-    out = kernels.ring_normals(acc, lut, flat, h, w, kr, kc)
-    slot = lut[flat]
-    on_first = (np.ones(len(flat), dtype=bool) if sample_first is None
-                else np.asarray(sample_first, dtype=bool))
-    return SampleSurfaces(normals=out, on_first=on_first,
-                          first_count=acc[3, slot].astype(np.int64))
+    return SampleSurfaces(normals=kernels.ring_normals(acc, lut, flat, h, w, kr, kc),
+                          first_count=acc[3, lut[flat]].astype(np.int64))
 
 
 def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -314,7 +307,8 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         # frame's sparse pane returns.
         on_plane = idx[near | (np.abs(pts[idx, :2] @ normal[:2] - c) < params.plane_tol_m)]
         on_plane = on_plane[(pts[on_plane, 2] > z_lo + 0.2) & (pts[on_plane, 2] < z_hi - 0.2)]
-        u_range = _extend_run(_longest_run(u, gap=3.0), pts[on_plane] @ u_axis,
+        along = pts[on_plane] @ u_axis
+        u_range = _extend_run(_longest_run(u, gap=3.0), along,
                               gap=EXTEND_GAP_M)
         sel = (u >= u_range[0]) & (u <= u_range[1])
         if sel.sum() < 30:
@@ -323,7 +317,6 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         # over the facing points that continue them closely, as the extent along the
         # wall is. No cap from the scan's overall height range: on a street, a narrow
         # tall building's top floors lie above the 99th percentile of the whole scan.
-        along = pts[on_plane] @ u_axis
         z_range = _extend_run((float(np.percentile(zz[sel], 0.5)),
                                float(np.percentile(zz[sel], 99.5))),
                               np.concatenate([zz[sel], pts[on_plane, 2][

@@ -274,9 +274,8 @@ def test_normals_of_a_pane_with_returns_behind_it():
     # without the return numbers the centroids mix the pane and what lies behind it
     mixed = sample_normals(pts, s, proj, proj.pixel[centre])
     assert np.mean(np.abs(mixed[:, 0]) > 0.85) < 0.7
-    surf = sample_surfaces(pts, s, proj, proj.pixel[centre], first=first,
-                           sample_first=first[centre])
-    assert surf.on_first.all() and np.all(surf.first_count == 1)
+    surf = sample_surfaces(pts, s, proj, proj.pixel[centre], first=first)
+    assert np.all(surf.first_count == 1)
 
 
 @needs_numba

@@ -85,8 +85,7 @@ def test_a_pane_with_returns_behind_it_keeps_its_area():
     rows = np.flatnonzero(proj.pixel[:len(pane)] >= 0)
     p = pts[rows]
     r = np.linalg.norm(p, axis=1)
-    surf = sample_surfaces(pts, np.zeros(3), proj, proj.pixel[rows], first=first,
-                           sample_first=first[rows])
+    surf = sample_surfaces(pts, np.zeros(3), proj, proj.pixel[rows], first=first)
     area = np.sum(r ** 2 * return_solid_angle(proj, proj.pixel[rows],
                                               counts=surf.first_count) / (p[:, 1] / r))
     every = np.sum(r ** 2 * return_solid_angle(proj, proj.pixel[rows]) / (p[:, 1] / r))
