@@ -133,6 +133,23 @@ def raster_ratio(points_per_px: float, /) -> Fraction:
     return Fraction(n, q)
 
 
+def raster_fill(step_deg: float, el_comb: Comb, az_comb: Comb, /) -> float:
+    """How many raster steps apart the kept rays lie, on average, against a whole raster:
+    the direction-count step over ``RASTER_STEP_SHARE`` of the raster's step (its value
+    on a scan that keeps every ray). About 1 for a scanner's own export (0.96-1.05 on
+    the simulated stations); a cloud thinned after the scan keeps its rays on the
+    raster but fewer of them: 1.1-2.0 for the realistic stations thinned to 2 cm,
+    1.4-2.1 to 5 cm, 1.9-2.1 to 10 cm.
+
+    Where it exceeds the bin's :func:`raster_ratio`, a bin of that many steps keeps less
+    than one ray on average, and most bins on a near wall are empty though the wall is
+    there: read as rays that went through, they made every near wall a window and no
+    wall (the realistic hall thinned to 10 cm: 0 of its 45 windows). :func:`auto_grid`
+    then grows the bins by ``fill`` along each axis, back to the rays a bin holds on
+    the whole raster (the hall: 34 of 45)."""
+    return step_deg / (RASTER_STEP_SHARE * float(np.sqrt(el_comb.step_deg * az_comb.step_deg)))
+
+
 def _aligned(comb: Comb, ratio: Fraction, /) -> tuple[float, float]:
     """Bin size and start (degrees) of bins ``ratio`` steps of ``comb`` across: with
     ``ratio = p / q`` in lowest terms the rays sit at ``1 / q`` steps from each other
@@ -157,7 +174,9 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
 
     Where the scanner's rays lie on a raster (:func:`scanner_raster`), a bin is
     :func:`raster_ratio` of its steps across, and its edges keep clear of the rays
-    (:func:`_aligned`). Otherwise, square bins of :func:`auto_deg_per_px`:
+    (:func:`_aligned`); where the cloud keeps only some of the raster's rays
+    (:func:`raster_fill`, a cloud thinned after the scan), as many more steps as it
+    takes to hold as many of them. Otherwise, square bins of :func:`auto_deg_per_px`:
     a TLS samples a regular grid, which they fit. A spinning lidar's rings lie further
     apart than its steps along a ring, and unevenly: square bins of that size leave
     whole rows empty between rings, which would read as rays that went through every
@@ -169,6 +188,10 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
     el_comb, az_comb = _combs(points, scanner, guess_deg=step_deg)
     if el_comb is not None and az_comb is not None:
         ratio = raster_ratio(points_per_px)
+        fill = raster_fill(step_deg, el_comb, az_comb)
+        if fill > float(ratio):
+            # a thinned cloud on its raster: fewer than one ray kept a bin on average
+            ratio = raster_ratio(points_per_px * fill * fill)
         deg_el, el0 = _aligned(el_comb, ratio)
         deg_az, az0 = _aligned(az_comb, ratio)
         if abs(deg_el / deg_az - 1.0) < SAME_STEP:

@@ -171,3 +171,40 @@ def test_windows_json_carries_kind_confidence_and_basis(office, office_result):
     assert doc["tests_not_run"] == ["ghost_intensity"]
     assert all(w["kind_confidence"] <= 0.75 and "no_intensity" in w["kind_basis"]
                for w in doc["windows"])
+
+
+def test_a_hall_thinned_to_10_cm_keeps_its_glass():
+    """The sample hall thinned to one point per 10 cm voxel, as a spatially subsampled
+    export is: its rays stay on the scanner's raster, but its near walls keep one ray in
+    several. On the raster's own bins most of a near wall's bins were empty and read as
+    rays that went through, and none of its 45 panes was found as glass at IoU 0.5; on
+    bins grown to hold the rays kept (:func:`glasscore.physics.grid.raster_fill`), 35
+    were when this test was written."""
+    scan = read_scan(SAMPLES / "hall" / "hall.laz")
+    _, first = np.unique(np.floor(scan.points / 0.1).astype(np.int64), axis=0,
+                         return_index=True)
+    keep = np.sort(first)
+    assert len(keep) < 0.3 * len(scan.points)
+    res = detect(scan.points[keep], scanner=resolve_scanner(scan), params=get_preset("physics"),
+                 intensity=None if scan.intensity is None else scan.intensity[keep])
+    truth = _truth("hall")["regions"]
+
+    def iou(w, reg) -> float:
+        """The rectangles' IoU in the pane's plane (walls vertical, rectangles upright)."""
+        n = np.asarray(reg["normal"], dtype=float)
+        t = np.cross([0.0, 0.0, 1.0], n)
+        t /= np.linalg.norm(t)
+        c = np.asarray(reg["center"], dtype=float)
+        if abs(float((w.center - c) @ n)) > 0.3 or abs(float(w.normal @ n)) < 0.9:
+            return 0.0
+        du, dz = float((w.center - c) @ t), float(w.center[2] - c[2])
+        ou = max(0.0, min(du + w.width_m / 2, reg["width_m"] / 2)
+                 - max(du - w.width_m / 2, -reg["width_m"] / 2))
+        oz = max(0.0, min(dz + w.height_m / 2, reg["height_m"] / 2)
+                 - max(dz - w.height_m / 2, -reg["height_m"] / 2))
+        inter = ou * oz
+        return inter / (w.width_m * w.height_m + reg["width_m"] * reg["height_m"] - inter)
+
+    glass = [w for w in res.windows if w.kind == "glass"]
+    found = sum(any(iou(w, reg) >= 0.5 for w in glass) for reg in truth)
+    assert found >= 30, f"{found} of {len(truth)} panes found as glass at IoU 0.5"

@@ -177,3 +177,53 @@ def test_a_stepped_scanner_with_uneven_columns_gets_bins_of_its_true_step():
         d = rng.normal(size=3)
         d *= 0.001 / np.linalg.norm(d)
         assert auto_grid(pts, d, points_per_px=4.0) == grid
+
+
+def _voxel_thinned(pts: np.ndarray, voxel_m: float) -> np.ndarray:
+    """One point per ``voxel_m`` cube, the first in the cloud's order (as a spatial
+    subsampling after the scan keeps one of each cell's points)."""
+    _, first = np.unique(np.floor(pts / voxel_m).astype(np.int64), axis=0, return_index=True)
+    return pts[np.sort(first)]
+
+
+def _room(pts: np.ndarray) -> np.ndarray:
+    """The rays of ``pts`` (from the origin) ended on the walls of a 12 x 8 x 4 m box."""
+    d = pts / np.linalg.norm(pts, axis=1)[:, None]
+    half = np.array([6.0, 4.0, 2.0])
+    with np.errstate(divide="ignore"):
+        t = np.min(half / np.abs(d), axis=1)
+    return d * t[:, None]
+
+
+def test_a_thinned_raster_gets_bins_that_hold_its_rays_still_clear_of_them():
+    """A room's walls thinned to 5 cm keep one in a few of the raster's rays at 4 m
+    and fewer nearer: on bins of 1.75 steps most bins are empty. The bins grow to hold
+    as many kept rays as the whole raster's bins hold rays, and their edges stay clear
+    of the rays."""
+    whole = _room(_raster(0.25, 0.25, 0.125, 0.125, el_lo=-30.0, el_hi=30.0, seed=3))
+    pts = _voxel_thinned(whole, 0.05)
+    assert len(pts) < 0.4 * len(whole)
+    grid = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    native = auto_grid(whole, np.zeros(3), points_per_px=4.0)
+    assert native.deg_az == pytest.approx(0.4375, rel=1e-4)
+    assert grid.deg_az > 1.5 * native.deg_az and grid.deg_el == grid.deg_az
+    proj = project(pts, np.zeros(3), deg_per_px=grid.deg_az, deg_el=grid.deg_el,
+                   az0_deg=grid.az0_deg, el0_deg=grid.el0_deg, two_pass=False)
+    occupied = proj.count[proj.count > 0]
+    assert np.mean(occupied) >= 2.0
+    # a whole number of quarter steps, edges an eighth of a step clear of every ray
+    assert (grid.deg_az / 0.25 * 4) == pytest.approx(round(grid.deg_az / 0.25 * 4), abs=1e-3)
+    az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    u = ((az + 180.0 - grid.az0_deg) / grid.deg_az) % 1.0
+    clear = 0.125 * 0.25 / grid.deg_az
+    assert np.minimum(u, 1.0 - u).min() > clear - 1e-3
+
+
+def test_random_dropouts_leave_the_raster_bins_as_they_are():
+    """A scan that lost 20 % of its pulses at random is no thinned cloud: its bins stay
+    1.75 steps across."""
+    whole = _room(_raster(0.25, 0.25, 0.125, 0.125, el_lo=-30.0, el_hi=30.0, seed=3))
+    keep = np.random.default_rng(5).random(len(whole)) >= 0.2
+    lost = auto_grid(whole[keep], np.zeros(3), points_per_px=4.0)
+    assert lost.deg_az == pytest.approx(0.4375, rel=1e-4)
+    assert lost.deg_el == pytest.approx(0.4375, rel=1e-4)
