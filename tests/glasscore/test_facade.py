@@ -321,7 +321,8 @@ def test_of_one_facade_found_twice_the_plane_whose_recesses_are_clearer_sets_the
     recesses were 17 times clearer."""
     from dataclasses import replace as _replace
 
-    from glasscore.facade import FacadeWall, _drop_recess_layers
+    from glasscore.facade import FacadeWall
+    from glasscore.facade.walls import _drop_recess_layers
 
     strong = FacadeWall(normal=np.array([0.0, 1.0, 0.0]), c=0.03,
                         u_axis=np.array([-1.0, 0.0, 0.0]), u_range=(-20.0, 35.0),
