@@ -89,8 +89,60 @@ def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
     del mark
     lut[needed] = np.arange(len(needed))
     acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed), keep=first)
-    return SampleSurfaces(normals=kernels.ring_normals(acc, lut, flat, h, w, kr, kc),
-                          first_count=acc[3, lut[flat]].astype(np.int64))
+    normals = kernels.ring_normals(acc, lut, flat, h, w, kr, kc)
+    _row_normals(normals, acc, lut, ring)
+    return SampleSurfaces(normals=normals, first_count=acc[3, lut[flat]].astype(np.int64))
+
+
+#: A bin's neighbours along its row are on one straight line through it where its own
+#: centroid lies within this share of the two neighbours' distance from the line
+#: between them (:func:`_row_normals`). Strict, for leaves, clutter and corners seldom
+#: line up so: at 10 % the six labelled real Ouster street frames got 10 more false
+#: windows (64 to 74), at 3 % 5 (to 69), and the ring64 suite's halls found as many
+#: panes either way. Range noise moves the centroids too: on a row 10 m away on a
+#: 1.2 degree grid (0.42 m between the neighbours), 90 % of the bins pass at 1 cm of
+#: noise and 45 % at 3 cm (a 64-ring head's), which was enough for the halls.
+ROW_STRAIGHT_SHARE = 0.03
+#: ... and the line rises by at most this share of its length (30 degrees): a row
+#: across a wall, not a bin's run up a slope, a stair or a column's edge.
+ROW_MAX_RISE = 0.5
+
+
+def _row_normals(normals: NDArray[np.float32], acc: NDArray[np.float64],
+                 lut: NDArray[np.int64], ring: list[NDArray[np.int64]], /) -> None:
+    """Give the samples without a normal whose bin and its two neighbours along the row
+    lie on one straight, near-horizontal line the normal of a vertical surface through
+    it: the horizontal direction across the line, in place.
+
+    The full normal needs the neighbours above and below too. On a glass wall seen by a
+    ring lidar they are panes: their first returns are reflections or the room seen
+    through, behind the plane, or nothing at all, and the transoms and sills between
+    them (one ring across each) got no normal. A curtain wall 10 m from the 64-ring
+    lidar of the ring64 suite's hall then had 28 facing samples, 1.4 m² of the 2 m² a
+    wall needs, and was never found (its 34 panes all missed). Only vertical planes are
+    searched for, so the row's direction alone fixes the normal. ``ring`` holds the
+    samples' own pixels, then their right and left neighbours
+    (:func:`glasscore.kernels.neighbour_pixels`); ``acc`` the bins' sums."""
+    cnt = acc[3]
+    here, right, left = lut[ring[0]], lut[ring[1]], lut[ring[2]]
+    k = np.flatnonzero(~np.any(normals != 0, axis=1)
+                       & (cnt[here] > 0) & (cnt[right] > 0) & (cnt[left] > 0))
+    if len(k) == 0:
+        return
+    ch, cr, cl = ((acc[:3, s[k]] / cnt[s[k]]).T for s in (here, right, left))
+    r0 = np.linalg.norm(ch, axis=1)
+    t = cr - cl
+    length = np.linalg.norm(t, axis=1)
+    flat = np.linalg.norm(t[:, :2], axis=1)
+    off = np.linalg.norm(np.cross(ch - cl, t), axis=1)  # |t| times the distance off the line
+    good = ((np.abs(np.linalg.norm(cr, axis=1) - r0) < 0.1 * r0)
+            & (np.abs(np.linalg.norm(cl, axis=1) - r0) < 0.1 * r0)
+            & (flat > 0) & (off < ROW_STRAIGHT_SHARE * length * length)
+            & (np.abs(t[:, 2]) < ROW_MAX_RISE * length))
+    g = np.flatnonzero(good)
+    normals[k[g], 0] = -t[g, 1] / flat[g]
+    normals[k[g], 1] = t[g, 0] / flat[g]
+    normals[k[g], 2] = 0.0
 
 
 def sample_normals(points: NDArray[np.float64], scanner: NDArray[np.float64],
