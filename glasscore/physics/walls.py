@@ -90,22 +90,32 @@ def sample_surfaces(points: NDArray[np.float64], scanner: NDArray[np.float64],
     lut[needed] = np.arange(len(needed))
     acc = kernels.pixel_sums(points, proj.pixel, lut, scanner, len(needed), keep=first)
     normals = kernels.ring_normals(acc, lut, flat, h, w, kr, kc)
-    _row_normals(normals, acc, lut, ring)
+    if proj.deg_per_row > proj.deg_per_px * (1.0 + ROW_GRID_MARGIN):
+        _row_normals(normals, acc, lut, ring)
     return SampleSurfaces(normals=normals, first_count=acc[3, lut[flat]].astype(np.int64))
 
 
 #: A bin's neighbours along its row are on one straight line through it where its own
 #: centroid lies within this share of the two neighbours' distance from the line
 #: between them (:func:`_row_normals`). Strict, for leaves, clutter and corners seldom
-#: line up so: at 10 % the six labelled real Ouster street frames got 10 more false
-#: windows (64 to 74), at 3 % 5 (to 69), and the ring64 suite's halls found as many
-#: panes either way. Range noise moves the centroids too: on a row 10 m away on a
+#: line up so: with the rule on every grid, at 10 % the six labelled real Ouster street
+#: frames (square grids, now left alone: ``ROW_GRID_MARGIN``) got 10 more false windows
+#: (64 to 74), at 3 % 5 (to 69), and the ring64 suite's halls found as many panes
+#: either way. Range noise moves the centroids too: on a row 10 m away on a
 #: 1.2 degree grid (0.42 m between the neighbours), 90 % of the bins pass at 1 cm of
 #: noise and 45 % at 3 cm (a 64-ring head's), which was enough for the halls.
 ROW_STRAIGHT_SHARE = 0.03
 #: ... and the line rises by at most this share of its length (30 degrees): a row
 #: across a wall, not a bin's run up a slope, a stair or a column's edge.
 ROW_MAX_RISE = 0.5
+#: Rows' normals are given only on grids whose rows are taller than their columns by
+#: more than this share: a ring lidar's, where each row is one ring and the bins above
+#: and below are the next rings (:func:`glasscore.physics.grid.auto_grid`). On square
+#: grids (terrestrial scanners, the real room scans) the bins above and below sample
+#: the same surface, and a bin without a normal is an edge: there the rows' normals
+#: found no more windows, and on room_scan1 they made a second plane 12 cm behind a
+#: wall come and go with a 0.8 mm move of the scanner (a passage moved by 11 cm).
+ROW_GRID_MARGIN = 0.05
 
 
 def _row_normals(normals: NDArray[np.float32], acc: NDArray[np.float64],

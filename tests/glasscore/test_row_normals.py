@@ -46,6 +46,20 @@ def test_a_transom_between_empty_panes_gets_its_walls_normal(noise_m, share):
     assert np.all(normals[:, 2] == 0.0)
 
 
+def test_on_a_square_grid_a_lone_row_stays_without_a_normal():
+    """On a square grid (a terrestrial scanner's, the real room scans') the bins above
+    and below sample the bin's own surface, and a bin without them is an edge: no normal
+    from the row there (on room_scan1 it made a plane come and go with a millimetre's
+    move of the scanner)."""
+    rng = np.random.default_rng(1)
+    az = np.arange(-25.0, 25.0, 0.6)
+    pts = _one_ring(10.0 + rng.normal(0.0, 0.005, len(az)), az)
+    proj = project(pts, np.zeros(3), deg_per_px=1.2, deg_el=1.2, az0_deg=0.6,
+                   el0_deg=0.6, two_pass=False)
+    normals = sample_normals(pts, np.zeros(3), proj, proj.pixel)
+    assert not np.any(normals != 0)
+
+
 def test_a_ragged_row_gets_no_normal():
     """The same ring through leaves (depths spread over a metre): its bins do not line
     up, and they stay without a normal rather than lend a wall their area."""
