@@ -241,6 +241,12 @@ def pixel_sums(points: NDArray[np.float64], pixel: NDArray[np.integer],
     return acc
 
 
+#: A neighbour whose range differs from the bin's by this share of it or more lies
+#: across a depth jump: an edge, not the bin's surface (:func:`ring_normals`, and the
+#: rows' normals of :func:`glasscore.physics.walls.sample_surfaces`).
+DEPTH_JUMP_SHARE = 0.1
+
+
 def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, kr: int, kc: int,
                      out: Any) -> None:
     cen = np.empty((5, 3))
@@ -264,7 +270,7 @@ def _ring_normals_py(acc: Any, lut: Any, pixels: Any, h: int, w: int, kr: int, k
         r0 = np.sqrt(cen[0, 0] ** 2 + cen[0, 1] ** 2 + cen[0, 2] ** 2)
         for j in range(1, 5):
             rj = np.sqrt(cen[j, 0] ** 2 + cen[j, 1] ** 2 + cen[j, 2] ** 2)
-            if not abs(rj - r0) < 0.1 * r0:
+            if not abs(rj - r0) < DEPTH_JUMP_SHARE * r0:
                 ok = False
         if not ok:
             continue
@@ -293,8 +299,8 @@ def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
     the centroids (``acc``, :func:`pixel_sums`, slots by ``lut``) of the neighbours
     ``kc`` columns and ``kr`` rows away: ``(right - left) x (down - up)``, azimuth
     wrapping around. Zero within ``kr`` rows of the grid's top and bottom, where a
-    neighbour is empty, or where a neighbour's range differs from the pixel's by 10 %
-    or more (a depth jump: an edge, not a surface)."""
+    neighbour is empty, or where a neighbour's range differs from the pixel's by
+    ``DEPTH_JUMP_SHARE`` or more (a depth jump: an edge, not a surface)."""
     out = np.zeros((len(pixels), 3), dtype=np.float32)
     kern = _kernel(_ring_normals_py, use_numba)
     if kern is not None:
@@ -311,7 +317,7 @@ def ring_normals(acc: NDArray[np.float64], lut: NDArray[np.int64],
         good &= cnt[lut[p]] > 0
     rng_ = np.linalg.norm(here, axis=1)
     for nb in (right, left, down, up):
-        good &= np.abs(np.linalg.norm(nb, axis=1) - rng_) < 0.1 * rng_
+        good &= np.abs(np.linalg.norm(nb, axis=1) - rng_) < DEPTH_JUMP_SHARE * rng_
     n = np.cross(right - left, down - up)
     norm = np.linalg.norm(n, axis=1)
     good &= norm > 0

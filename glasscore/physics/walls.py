@@ -145,8 +145,9 @@ def _row_normals(normals: NDArray[np.float32], acc: NDArray[np.float64],
     length = np.linalg.norm(t, axis=1)
     flat = np.linalg.norm(t[:, :2], axis=1)
     off = np.linalg.norm(np.cross(ch - cl, t), axis=1)  # |t| times the distance off the line
-    good = ((np.abs(np.linalg.norm(cr, axis=1) - r0) < 0.1 * r0)
-            & (np.abs(np.linalg.norm(cl, axis=1) - r0) < 0.1 * r0)
+    jump = kernels.DEPTH_JUMP_SHARE * r0
+    good = ((np.abs(np.linalg.norm(cr, axis=1) - r0) < jump)
+            & (np.abs(np.linalg.norm(cl, axis=1) - r0) < jump)
             & (flat > 0) & (off < ROW_STRAIGHT_SHARE * length * length)
             & (np.abs(t[:, 2]) < ROW_MAX_RISE * length))
     g = np.flatnonzero(good)

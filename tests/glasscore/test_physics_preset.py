@@ -187,24 +187,23 @@ def test_a_hall_thinned_to_10_cm_keeps_its_glass():
     assert len(keep) < 0.3 * len(scan.points)
     res = detect(scan.points[keep], scanner=resolve_scanner(scan), params=get_preset("physics"),
                  intensity=None if scan.intensity is None else scan.intensity[keep])
-    truth = _truth("hall")["regions"]
+    from glasscore.evaluation.matching import (
+        MAX_ANGLE_DEG,
+        MAX_DISTANCE_M,
+        normal_angle_deg,
+        rect_iou,
+    )
+    from glasscore.evaluation.truth import PlaneRect
 
-    def iou(w, reg) -> float:
-        """The rectangles' IoU in the pane's plane (walls vertical, rectangles upright)."""
-        n = np.asarray(reg["normal"], dtype=float)
-        t = np.cross([0.0, 0.0, 1.0], n)
-        t /= np.linalg.norm(t)
-        c = np.asarray(reg["center"], dtype=float)
-        if abs(float((w.center - c) @ n)) > 0.3 or abs(float(w.normal @ n)) < 0.9:
-            return 0.0
-        du, dz = float((w.center - c) @ t), float(w.center[2] - c[2])
-        ou = max(0.0, min(du + w.width_m / 2, reg["width_m"] / 2)
-                 - max(du - w.width_m / 2, -reg["width_m"] / 2))
-        oz = max(0.0, min(dz + w.height_m / 2, reg["height_m"] / 2)
-                 - max(dz - w.height_m / 2, -reg["height_m"] / 2))
-        inter = ou * oz
-        return inter / (w.width_m * w.height_m + reg["width_m"] * reg["height_m"] - inter)
+    truth = [PlaneRect.from_corners(reg["corners"]) for reg in _truth("hall")["regions"]]
+
+    def matches(w, rect) -> bool:
+        """The scorer's tests: normals within 25 degrees, centre within 0.3 m of the
+        truth's plane, IoU 0.5 in it."""
+        return (normal_angle_deg(w.normal, rect.normal) <= MAX_ANGLE_DEG
+                and abs(float((w.center - rect.center) @ rect.normal)) <= MAX_DISTANCE_M
+                and rect_iou(w.corners, rect) >= 0.5)
 
     glass = [w for w in res.windows if w.kind == "glass"]
-    found = sum(any(iou(w, reg) >= 0.5 for w in glass) for reg in truth)
+    found = sum(any(matches(w, rect) for w in glass) for rect in truth)
     assert found >= 30, f"{found} of {len(truth)} panes found as glass at IoU 0.5"
