@@ -180,9 +180,11 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
     a TLS samples a regular grid, which they fit. A spinning lidar's rings lie further
     apart than its steps along a ring, and unevenly: square bins of that size leave
     whole rows empty between rings, which would read as rays that went through every
-    wall. Where rows are empty between full rows (isolated gaps, not the sky's band
-    above a building), the elevation step grows until no such gap is left, and the
-    azimuth step shrinks to keep about the same rays per bin.
+    wall. Where the rings lie on an even comb further apart than a square bin, each
+    ring gets a row of its own, its edges half-way between rings. Otherwise, where rows
+    are empty between full rows (isolated gaps, not the sky's band above a building),
+    the elevation step grows until no such gap is left. Either way the azimuth step
+    shrinks to keep about the same rays per bin.
     """
     step_deg, closed_step, el = _step_estimates(points, scanner)
     el_comb, az_comb = _combs(points, scanner, guess_deg=step_deg)
@@ -210,6 +212,17 @@ def auto_grid(points: NDArray[np.float64], scanner: NDArray[np.float64], /, *,
         # the open count.
         step_deg = closed_step
     square = _snapped(step_deg, points_per_px)
+    if el_comb is not None and el_comb.step_deg > square:
+        # Rings on an even comb further apart than a square bin (a 32-ring head at 1
+        # degree): one ring a row, the row edges half-way between rings, and the
+        # azimuth bins narrowed to keep the rays a bin. The gap search below counts
+        # rows, and clutter within a metre of a ring lidar (59 % of the shared XT32
+        # room's returns) turns its beams' offsets from the optical centre into
+        # elevations between the rings: rows empty of rings held 2-26 % of a full
+        # row, whether the search saw a gap hung on which rung of the ladder the
+        # square bin fell (0.835 degrees: none found; 0.872: four).
+        deg_el, el0 = _aligned(el_comb, Fraction(1))
+        return Grid(float(max(square * square / deg_el, 0.02)), deg_el, 0.0, el0)
     if len(el) < 1000:
         return Grid(square, square)
     step = square

@@ -227,3 +227,34 @@ def test_random_dropouts_leave_the_raster_bins_as_they_are():
     lost = auto_grid(whole[keep], np.zeros(3), points_per_px=4.0)
     assert lost.deg_az == pytest.approx(0.4375, rel=1e-4)
     assert lost.deg_el == pytest.approx(0.4375, rel=1e-4)
+
+
+def test_even_rings_wider_than_a_bin_get_a_row_each_despite_near_clutter():
+    """A 32-ring head at 1 degree (0.18 degree steps along a ring) among clutter within
+    a metre: the beams leave the head a few centimetres off the cloud's origin, so
+    near returns take elevations between the rings. One ring a row, edges half-way
+    between rings: no row is empty, none holds two rings. (Counted rows, the shared
+    XT32 room with glass cut in got square 0.835 degree bins: 6 rows of 39 held no
+    ring and read as rays that went through.)"""
+    rng = np.random.default_rng(3)
+    ring_el = -16.1 + np.arange(32) * 1.0
+    az = np.arange(-180.0, 180.0, 0.18)
+    A, E = np.meshgrid(np.radians(az), np.radians(ring_el))
+    d = np.column_stack([(np.cos(E) * np.cos(A)).ravel(), (np.cos(E) * np.sin(A)).ravel(),
+                         np.sin(E).ravel()])
+    r = rng.uniform(4.0, 8.0, len(d))
+    near = rng.random(len(d)) < 0.15
+    r[near] = rng.uniform(0.3, 0.9, np.count_nonzero(near))
+    # the beams leave the head 3 cm above the cloud's origin
+    pts = d * r[:, None] + np.array([0.0, 0.0, 0.03])
+    g = auto_grid(pts, np.zeros(3), points_per_px=4.0)
+    assert g.deg_el == pytest.approx(1.0, rel=0.01)
+    # the far rings (the walls) each fill one row, half a ring step from its edges
+    far = ~near
+    rel = pts[far]
+    el = np.degrees(np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1])))
+    pos = ((90.0 - g.el0_deg) - el) / g.deg_el
+    frac = pos - np.floor(pos)
+    assert np.all((frac > 0.2) & (frac < 0.8))
+    rows = np.unique(np.floor(pos).astype(int))
+    assert len(rows) == 32
