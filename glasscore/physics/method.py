@@ -94,7 +94,7 @@ def scan_walls(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: 
               else np.where(first[rows], surf.first_count, proj.count.ravel()[pix]))
     return find_walls(rel, surf.normals, params=params,
                       solid_angle=return_solid_angle(proj, pix, counts=counts),
-                      n_total=int(proj.count.sum()))
+                      n_total=int(proj.count.sum()), proj=proj)
 
 
 def detect_openings(points: NDArray[np.float64], scanner: NDArray[np.float64],

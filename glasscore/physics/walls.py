@@ -10,6 +10,7 @@ and the scan's angular step. Output: a list of :class:`Wall` (a vertical plane
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,39 @@ MIN_WALL_COS = 0.15
 #: A wall's extent grows past its facing points over points on its plane that follow on
 #: without a gap wider than this: the panes of a glass wall, which give no normals.
 EXTEND_GAP_M = 0.5
+#: Points along a gap, per metre and at least, where :func:`_seen_share` looks for
+#: returns (a bin of 1-2 degrees spans 0.1-0.35 m of a wall 5-10 m away).
+SEEN_SAMPLES_PER_M = 20
+SEEN_MIN_SAMPLES = 8
+
+
+def seen_columns(proj: Projection, /) -> NDArray[np.bool_]:
+    """The projection's columns (W,) that hold any return."""
+    return np.asarray(np.asarray(proj.count).reshape(proj.height, proj.width).sum(axis=0) > 0)
+
+
+def _seen_share(proj: Projection, seen_cols: NDArray[np.bool_], normal: NDArray[np.float64],
+                c: float, u_axis: NDArray[np.float64], u_lo: float, u_hi: float, /) -> float:
+    """Share of the azimuths that look at the wall's plane between ``u_lo`` and ``u_hi``
+    (relative to the scanner) in whose column of bins (``seen_cols``, from
+    :func:`seen_columns`) the scan holds any return at all.
+
+    A stretch of a wall with no return on its plane is the wall's end, a doorway or a
+    pane where rays went there, whether they came back from beyond or not (the sky
+    above a side street, a room out of range). A column without a single return, from
+    the floor at the scanner's feet to the ceiling, is no such ray: the scan lost it.
+    A ring lidar that loses a packet loses every ring over a few degrees of azimuth
+    (the realistic suite's lost-packet stress: the glass corridor's 12 m glass wall
+    ended at such a gap, and one frame found 4 of its 10 panes). Counted bin by bin
+    over the wall's height instead, a shop street's side streets and the sky above
+    them were lost data too, and the walls ran across them (five more false windows
+    on a labelled Ouster street frame)."""
+    n = max(SEEN_MIN_SAMPLES, int(np.ceil((u_hi - u_lo) * SEEN_SAMPLES_PER_M)))
+    u = np.linspace(u_lo, u_hi, n + 2)[1:-1]
+    xy = c * normal[:2][None, :] + u[:, None] * u_axis[None, :2]
+    az = np.degrees(np.arctan2(xy[:, 1], xy[:, 0]))
+    _, cols = proj.pixel_of(az, np.zeros(n))
+    return float(np.mean(seen_cols[np.unique(cols)]))
 
 
 @dataclass(frozen=True)
@@ -244,7 +278,7 @@ class _PairPool:
 
 def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
                params: OpeningsParams, solid_angle: NDArray[np.float64],
-               n_total: int) -> list[Wall]:
+               n_total: int, proj: Projection | None = None) -> list[Wall]:
     """Vertical wall planes by sequential, area-weighted RANSAC.
 
     Parameters
@@ -261,6 +295,9 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         surface is its range squared times that.
     n_total : int
         Number of points the subsample stands for.
+    proj : Projection, optional
+        The scan's projection: where given, a gap along a wall that the scan has no
+        returns in at all (:func:`_seen_share`) does not end the wall.
     """
     if len(pts) == 0:
         return []  # nothing far enough from the scanner to be a wall
@@ -280,6 +317,7 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
     order = rng.permutation(len(pts))
     by_normal = order[(vertical_surface & (np.linalg.norm(nrm[:, :2], axis=1) > 0.5))[order]]
     walls: list[Wall] = []
+    cols = seen_columns(proj) if proj is not None else np.zeros(0, dtype=bool)
     for _ in range(params.max_planes * 2):
         if len(walls) >= params.max_planes:
             break
@@ -371,8 +409,10 @@ def find_walls(pts: NDArray[np.float64], normals: NDArray[np.floating], /, *,
         on_plane = idx[near | (np.abs(pts[idx, :2] @ normal[:2] - c) < params.plane_tol_m)]
         on_plane = on_plane[(pts[on_plane, 2] > z_lo + 0.2) & (pts[on_plane, 2] < z_hi - 0.2)]
         along = pts[on_plane] @ u_axis
+        seen = None if proj is None else (
+            lambda a, b, n=normal, c=c, ax=u_axis: _seen_share(proj, cols, n, c, ax, a, b))
         u_range = _extend_run(_longest_run(u, gap=3.0), along,
-                              gap=EXTEND_GAP_M)
+                              gap=EXTEND_GAP_M, seen=seen)
         sel = (u >= u_range[0]) & (u <= u_range[1])
         if sel.sum() < 30:
             continue
@@ -495,21 +535,29 @@ def _screens(a: Wall, b: Wall, /) -> bool:
 
 
 def _extend_run(run: tuple[float, float], u: NDArray[np.float64], *,
-                gap: float) -> tuple[float, float]:
+                gap: float, seen: Callable[[float, float], float] | None = None,
+                ) -> tuple[float, float]:
     """``run`` grown at each end over the values ``u`` that continue it without an empty
-    stretch wider than ``gap``."""
+    stretch wider than ``gap``. With ``seen`` (the share of a stretch the scan has data
+    on, :func:`_seen_share`), a stretch counts only its seen share of its width."""
     lo, hi = run
     s = np.sort(u)
+
+    def first_stop(start: float, ahead: NDArray[np.float64]) -> int:
+        steps = np.abs(np.diff(np.concatenate([[start], ahead])))
+        for k in np.flatnonzero(steps > gap):
+            a = start if k == 0 else float(ahead[k - 1])
+            b = float(ahead[k])
+            if seen is None or steps[k] * seen(min(a, b), max(a, b)) > gap:
+                return int(k)
+        return -1
+
     above = s[s > hi]
-    steps = np.diff(np.concatenate([[hi], above]))
-    stop = np.flatnonzero(steps > gap)
-    hi = float(above[stop[0] - 1]) if len(stop) and stop[0] > 0 else (
-        float(above[-1]) if len(above) and not len(stop) else hi)
+    k = first_stop(hi, above)
+    hi = float(above[k - 1]) if k > 0 else (float(above[-1]) if len(above) and k < 0 else hi)
     below = s[s < lo][::-1]
-    steps = -np.diff(np.concatenate([[lo], below]))
-    stop = np.flatnonzero(steps > gap)
-    lo = float(below[stop[0] - 1]) if len(stop) and stop[0] > 0 else (
-        float(below[-1]) if len(below) and not len(stop) else lo)
+    k = first_stop(lo, below)
+    lo = float(below[k - 1]) if k > 0 else (float(below[-1]) if len(below) and k < 0 else lo)
     return lo, hi
 
 
