@@ -345,6 +345,11 @@ def _ghost_candidates(beh: NDArray[np.float64], dist: NDArray[np.float64],
         h = ~hit & (np.abs(first_range[pix] - rr) < scale * tol)
         seen_pix[h] = pix[h]
         hit |= h
+    if params.wide_ghost_search:
+        at, near_pix = _range_at(beh - 2.0 * dist[:, None] * normal, proj, first_range)
+        h = ~hit & (np.abs(at - rr) < tol)
+        seen_pix[h] = near_pix[h]
+        hit |= h
     found = idx[hit]
     if intensity is None or first_intensity is None:
         return found, np.ones(len(found), dtype=bool)
@@ -352,6 +357,50 @@ def _ghost_candidates(beh: NDArray[np.float64], dist: NDArray[np.float64],
     ghost_i = np.asarray(intensity)[found].astype(np.float64)
     dim = np.isfinite(seen) & (seen > 1e-3) & (ghost_i < DIM_GHOST_RATIO * seen)
     return found, dim
+
+
+#: Four bins whose ranges spread by more than this share straddle a depth jump, and no
+#: range is interpolated between them. A plane seen at 83 degrees of incidence changes
+#: its range by 17 % across a bin of 1.2 degrees (``r d(theta) tan(theta)``): the share of
+#: a depth jump between neighbouring bins (``kernels.DEPTH_JUMP_SHARE``, 10 %) took
+#: a third of a slanted wall's directions for jumps.
+RANGE_AT_JUMP_SHARE = 0.25
+
+
+def _range_at(rel: NDArray[np.float64], proj: Projection, first_range: NDArray[np.float32],
+              ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The first-surface range in the exact directions of ``rel`` (K, 3, relative to the
+    scanner), interpolated between the centres of the four bins around each (NaN where
+    one of them is empty or they straddle a depth jump, ``RANGE_AT_JUMP_SHARE``), and
+    the nearest of those bins.
+
+    A bin's mean range is that of its whole cell: along a surface seen at a slant it
+    differs from the range in one direction within the cell by up to half the range's
+    change across a bin. On a ring lidar's bins of about 1.2 x 1.8 degrees, the mirror
+    images of a glass corridor's far walls, seen directly at 70-85 degrees of incidence,
+    missed the tolerance of their own bin and its neighbours: 39 % of the corridor's
+    reflections stayed in the cleaned cloud, and 55 % of those have a scanned point
+    within 10 cm of their mirror image."""
+    az, el, _ = angles_deg(rel)
+    colf = (az + (180.0 - proj.az0_deg)) / proj.deg_per_px - 0.5
+    rowf = ((90.0 - proj.el0_deg) - el) / proj.deg_per_row - 0.5
+    c0, r0 = np.floor(colf).astype(np.int64), np.floor(rowf).astype(np.int64)
+    fc, fr = colf - c0, rowf - r0
+    vals, pix = [], []
+    for dr, dc in ((0, 0), (0, 1), (1, 0), (1, 1)):
+        p = (np.clip(r0 + dr, 0, proj.height - 1) * proj.width
+             + np.mod(c0 + dc, proj.width))
+        pix.append(p)
+        vals.append(first_range[p].astype(np.float64))
+    v = np.stack(vals)
+    w = np.stack([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc])
+    full = np.isfinite(v).all(axis=0)
+    v = np.where(full, v, 0.0)
+    at = (v * w).sum(axis=0)
+    jump = (v.max(axis=0) - v.min(axis=0)) > RANGE_AT_JUMP_SHARE * at
+    at[~full | jump] = np.nan
+    nearest = np.stack(pix)[np.argmax(w, axis=0), np.arange(len(at))]
+    return at, nearest
 
 
 def _chance(beh: NDArray[np.float64], ghost_i: NDArray[np.float64] | None, op: Opening,

@@ -15,9 +15,9 @@ def test_a_gap_ends_the_run_only_where_the_scan_saw_it() -> None:
     u = np.concatenate([np.arange(0.0, 4.0, 0.1), np.arange(6.0, 9.0, 0.1)])
     # a 2 m gap the scan saw (rays came back from beyond it): the wall ends at 3.9
     lo, hi = _extend_run((0.0, 1.0), u, gap=EXTEND_GAP_M, seen=lambda a, b: 1.0)
-    assert hi == pytest.approx(3.9)
+    assert (lo, hi) == (0.0, pytest.approx(3.9))
     # the same gap in lost data: the wall goes on to 8.9
-    lo, hi = _extend_run((0.0, 1.0), u, gap=EXTEND_GAP_M, seen=lambda a, b: 0.0)
+    _, hi = _extend_run((0.0, 1.0), u, gap=EXTEND_GAP_M, seen=lambda a, b: 0.0)
     assert hi == pytest.approx(8.9)
     # a fifth of it seen is 0.4 m of gap: under the 0.5 m allowed
     assert _extend_run((0.0, 1.0), u, gap=EXTEND_GAP_M, seen=lambda a, b: 0.2)[1] == (
