@@ -40,6 +40,13 @@ OFFSET_MIN_POINTS = 30
 #: Something this close in front of the wall (a sign, a sill, a parked car's roof) hides
 #: it: a gap behind it is a shadow, not a window, unless a recess shows through.
 FRONT_M = 1.0
+#: Something further in front, up to this (a parked car, a tree, a pole between the
+#: street and the wall), casts a shadow on the wall: the cells it stands before, grown
+#: by ``SHADOW_GROW_M`` (the scanner is not known, so the shadow is the occluder's own
+#: outline on the wall; from a station 8-10 m off and 1.5-2 m high, a car's shadow ends
+#: within a few centimetres of its roof line).
+OCCLUDER_M = 8.0
+SHADOW_GROW_M = 0.3
 
 
 @dataclass
@@ -58,6 +65,8 @@ class _Grid:
     ref: NDArray[np.float64]  # the wall's local points per cell
     n_front: NDArray[np.float64]  # points up to FRONT_M in front of the plane
     seen: NDArray[np.bool_]  # cells holding what a window or door would (:func:`_seen`)
+    #: cells something stands before, OCCLUDER_M or less in front (grown by SHADOW_GROW_M)
+    shadow: NDArray[np.bool_] | None = None
 
 
 def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | None,
@@ -67,6 +76,7 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
     z0, z1 = wall.z_range
     # the wall's own spacing: its band's points per 0.5 m cell, median over occupied ones
     sel_u, sel_z, sel_d, sel_i = [], [], [], []
+    occ_u, occ_z = [], []
     for s in range(0, len(points), CHUNK):
         chunk = points[s:s + CHUNK]
         depth = wall.c - chunk @ n   # positive behind the plane
@@ -76,6 +86,10 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
                 & (z >= z0) & (z <= z1))
         sel_u.append(u[keep])
         sel_z.append(z[keep])
+        occ = ((depth < -FRONT_M) & (depth >= -OCCLUDER_M) & (u >= u0) & (u <= u1)
+               & (z >= z0) & (z <= z1))
+        occ_u.append(u[occ])
+        occ_z.append(z[occ])
         sel_d.append(depth[keep])
         if intensity is not None:
             sel_i.append(np.asarray(intensity[s:s + CHUNK], dtype=np.float64)[keep])
@@ -118,6 +132,14 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
     fcol = np.clip(((front_u - u0) / cell).astype(np.int64), 0, nu - 1)
     frow = np.clip(((front_z - z0) / cell).astype(np.int64), 0, nz - 1)
     n_front = np.bincount(frow * nu + fcol, minlength=size).astype(np.float64)
+    ou, oz = np.concatenate(occ_u), np.concatenate(occ_z)
+    ocol = np.clip(((ou - u0) / cell).astype(np.int64), 0, nu - 1)
+    orow = np.clip(((oz - z0) / cell).astype(np.int64), 0, nz - 1)
+    shadow = np.bincount(orow * nu + ocol, minlength=size).reshape(nz, nu) > 0
+    grow = int(np.ceil(SHADOW_GROW_M / cell))
+    if grow > 0 and shadow.any():
+        shadow = ndimage.binary_dilation(shadow, structure=np.ones((2 * grow + 1,
+                                                                     2 * grow + 1), bool))
     n_wall = np.bincount(flat[band], minlength=size).astype(np.float64)
     n_any = np.bincount(flat, minlength=size).astype(np.float64)
     # the frontmost surface of each cell: the 20th percentile of its depths
@@ -155,7 +177,8 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
                  n_through=n_through.reshape(shape), dim=dim.reshape(shape),
                  is_wall=is_wall, ground_row=ground_row, ref=ref,
                  n_front=n_front.reshape(shape),
-                 seen=_seen(surface.reshape(shape), ground_row, cell, p.recess_max_m))
+                 seen=_seen(surface.reshape(shape), ground_row, cell, p.recess_max_m),
+                 shadow=shadow)
 
 
 def _local_offset(u: NDArray[np.float64], z: NDArray[np.float64], depth: NDArray[np.float64],

@@ -140,6 +140,10 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
                 pieces = _split_frames(grid, mine, r0, r1, c0, c1, min_piece_h, min_piece_w,
                                        cut, p.recess_max_m)
                 for q0, q1, d0, d1 in pieces:
+                    if _hidden_share(grid, q0, q1, d0, d1) > SHADOW_ROW_SHARE:
+                        continue  # a shadow, not a window: nothing was seen there
+                    # (a car's shadow band below a row of shop windows was one)
+                    q0, q1 = _through_shadow(grid, q0, q1, d0, d1)
                     h, w = q1 - q0 + 1, d1 - d0 + 1
                     if h < min_h or w < min_w:
                         continue
@@ -153,6 +157,48 @@ def _regions(grid: _Grid, p: FacadeParams, wall_index: int) -> list[_Box]:
                     frame = _frame_share(around, q0, q1, d0, d1, skip_bottom=ground)
                     boxes.append(_Box(wall_index, q0, q1, d0, d1, fill, frame, ground))
     return boxes
+
+
+#: A row next to a window's box is hidden where at least this share of its cells across
+#: the box are in a shadow (:attr:`_Grid.shadow`) with nothing of the wall seen.
+SHADOW_ROW_SHARE = 0.5
+
+
+def _hidden(grid: _Grid, r0: int, r1: int, d0: int, d1: int, /) -> NDArray[np.bool_]:
+    """Cells of rows ``r0 .. r1``, columns ``d0 .. d1`` that a shadow hides: something
+    stands before them and nothing of the wall or of a window was seen there."""
+    if grid.shadow is None:
+        return np.zeros((r1 - r0 + 1, d1 - d0 + 1), dtype=bool)
+    rows, cols = slice(r0, r1 + 1), slice(d0, d1 + 1)
+    return np.asarray(grid.shadow[rows, cols] & ~grid.seen[rows, cols]
+                      & ~grid.is_wall[rows, cols])
+
+
+def _hidden_share(grid: _Grid, q0: int, q1: int, d0: int, d1: int, /) -> float:
+    """Share of a box's cells that a shadow hides (:func:`_hidden`)."""
+    return float(_hidden(grid, q0, q1, d0, d1).mean())
+
+
+def _through_shadow(grid: _Grid, q0: int, q1: int, d0: int, d1: int, /) -> tuple[int, int]:
+    """Rows ``q0 .. q1`` of a window's box (columns ``d0 .. d1``) grown down and up over
+    the rows next to it that a shadow hides.
+
+    A band of rows with nothing seen in it ends a window: a sign cut out of the cloud
+    leaves one above a shop window. Where something stands in front of the band (a
+    parked car before a shop's door, a tree's crown before a window), the band is the
+    shadow it casts, and what it hides is unknown: the window goes on into it, down to
+    the first row of wall seen. Cars parked along the simulated street cut the shop
+    doors and windows off at their roofs, 1.5-1.7 m up: 33 of 146 facade windows were
+    lost (F1 0.915 -> 0.777; 0.800 with the shadows followed and dropped)."""
+    if grid.shadow is None:
+        return q0, q1
+    nz = grid.shape[0]
+    share = _hidden(grid, 0, nz - 1, d0, d1).mean(axis=1)
+    while q0 > grid.ground_row and share[q0 - 1] >= SHADOW_ROW_SHARE:
+        q0 -= 1
+    while q1 < nz - 1 and share[q1 + 1] >= SHADOW_ROW_SHARE:
+        q1 += 1
+    return q0, q1
 
 
 def _frame_cells(grid: _Grid, r0: int, r1: int, c0: int, c1: int, recess_max: float, *,

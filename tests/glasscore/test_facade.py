@@ -337,3 +337,38 @@ def test_of_one_facade_found_twice_the_plane_whose_recesses_are_clearer_sets_the
     (kept,) = _drop_recess_layers([strong, _replace(weak, front_clarity=1.1)],
                                   get_preset("facade").facade)
     assert kept.normal[1] == 1.0
+
+
+def _parked_car(pts: np.ndarray, inten: np.ndarray, x0: float, x1: float, *,
+                with_car: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The facade with a car parked 4 m in front of it from ``x0`` to ``x1``, 1.5 m high:
+    the wall and what lies behind it are hidden below the car's roof (its shadow on the
+    wall); the car's side and roof are in the cloud unless ``with_car`` is False (an
+    export with the street's cars cut out)."""
+    hidden = ((pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] > -0.1)
+              & (pts[:, 2] < 1.5))
+    pts, inten = pts[~hidden], inten[~hidden]
+    if not with_car:
+        return pts, inten
+    rng = np.random.default_rng(5)
+    side = _grid(x0, x1, 0.0, 1.5, rng)
+    roof = _grid(x0, x1, -5.8, -4.0, rng)
+    car = np.concatenate([np.column_stack([side[:, 0], np.full(len(side), -4.0), side[:, 1]]),
+                          np.column_stack([roof[:, 0], roof[:, 1], np.full(len(roof), 1.5)])])
+    return np.concatenate([pts, car]), np.concatenate([inten, np.full(len(car), 0.6)])
+
+
+def test_a_door_behind_a_parked_car_goes_on_into_its_shadow() -> None:
+    """A parked car hides the door's lower 1.5 m: the door goes on down through the
+    car's shadow (the first row of wall seen is the ground). With the car cut out of
+    the export, the same empty band is missing data and the door ends at it, as a cut
+    sign's band ends a window. The car before a blank stretch of wall is no window."""
+    door = WINDOWS[3]
+    pts, inten = _facade(WINDOWS)
+    occluded, o_inten = _parked_car(pts, inten, 7.0, 11.5)
+    res = detect(occluded, scanner=None, params=get_preset("facade"), intensity=o_inten)
+    assert max(_iou(w, door) for w in res.windows) > 0.8
+    assert not any(_iou(w, (9.6, 11.5, 0.0, 1.5)) > 0.1 for w in res.windows)
+    cut, c_inten = _parked_car(pts, inten, 7.0, 11.5, with_car=False)
+    res = detect(cut, scanner=None, params=get_preset("facade"), intensity=c_inten)
+    assert max(_iou(w, door) for w in res.windows) < 0.5
