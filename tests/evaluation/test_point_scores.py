@@ -235,8 +235,10 @@ def test_suite_scores_points_of_a_simulated_scene(tmp_path):
     assert ghost["n_truth"] == int(np.sum(kind == ReturnKind.REFLECTED)) > 0
     # what --clean removes
     scene = load_scene(folder)
+    # as the suite and the command line run it: with the scan's return numbers
     result = glasscore.detect(scene.scan.points, scanner=scene.scanner,
-                              params=get_preset("physics"), intensity=scene.scan.intensity)
+                              params=get_preset("physics"), intensity=scene.scan.intensity,
+                              return_number=scene.scan.return_number)
     paths = glasscore.write_outputs(result, scene.scan, tmp_path / "clean", preset="physics",
                                     params=get_preset("physics"), clean=True)
     n_clean = laspy.read(paths["clean"]).header.point_count
