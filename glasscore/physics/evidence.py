@@ -378,7 +378,7 @@ def _range_at(rel: NDArray[np.float64], proj: Projection, first_range: NDArray[n
     differs from the range in one direction within the cell by up to half the range's
     change across a bin. On a ring lidar's bins of about 1.2 x 1.8 degrees, the mirror
     images of a glass corridor's far walls, seen directly at 70-85 degrees of incidence,
-    missed the tolerance of their own bin and its neighbours: 39 % of the corridor's
+    missed the tolerance of their own bin and its neighbours: 38 % of the corridor's
     reflections stayed in the cleaned cloud, and 55 % of those have a scanned point
     within 10 cm of their mirror image."""
     az, el, _ = angles_deg(rel)
