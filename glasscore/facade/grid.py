@@ -66,7 +66,7 @@ class _Grid:
     n_front: NDArray[np.float64]  # points up to FRONT_M in front of the plane
     seen: NDArray[np.bool_]  # cells holding what a window or door would (:func:`_seen`)
     #: cells something stands before, OCCLUDER_M or less in front (grown by SHADOW_GROW_M)
-    shadow: NDArray[np.bool_] | None = None
+    shadow: NDArray[np.bool_]
 
 
 def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | None,
@@ -82,12 +82,11 @@ def _wall_grid(points: NDArray[np.float64], intensity: NDArray[np.floating] | No
         depth = wall.c - chunk @ n   # positive behind the plane
         u = chunk @ t
         z = chunk[:, 2]
-        keep = ((depth >= -FRONT_M) & (depth <= BEHIND_LIMIT_M) & (u >= u0) & (u <= u1)
-                & (z >= z0) & (z <= z1))
+        inside = (u >= u0) & (u <= u1) & (z >= z0) & (z <= z1)
+        keep = (depth >= -FRONT_M) & (depth <= BEHIND_LIMIT_M) & inside
         sel_u.append(u[keep])
         sel_z.append(z[keep])
-        occ = ((depth < -FRONT_M) & (depth >= -OCCLUDER_M) & (u >= u0) & (u <= u1)
-               & (z >= z0) & (z <= z1))
+        occ = (depth < -FRONT_M) & (depth >= -OCCLUDER_M) & inside
         occ_u.append(u[occ])
         occ_z.append(z[occ])
         sel_d.append(depth[keep])

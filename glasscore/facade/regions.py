@@ -167,8 +167,6 @@ SHADOW_ROW_SHARE = 0.5
 def _hidden(grid: _Grid, r0: int, r1: int, d0: int, d1: int, /) -> NDArray[np.bool_]:
     """Cells of rows ``r0 .. r1``, columns ``d0 .. d1`` that a shadow hides: something
     stands before them and nothing of the wall or of a window was seen there."""
-    if grid.shadow is None:
-        return np.zeros((r1 - r0 + 1, d1 - d0 + 1), dtype=bool)
     rows, cols = slice(r0, r1 + 1), slice(d0, d1 + 1)
     return np.asarray(grid.shadow[rows, cols] & ~grid.seen[rows, cols]
                       & ~grid.is_wall[rows, cols])
@@ -190,8 +188,6 @@ def _through_shadow(grid: _Grid, q0: int, q1: int, d0: int, d1: int, /) -> tuple
     the first row of wall seen. Cars parked along the simulated street cut the shop
     doors and windows off at their roofs, 1.5-1.7 m up: 33 of 146 facade windows were
     lost (F1 0.915 -> 0.777; 0.800 with the shadows followed and dropped)."""
-    if grid.shadow is None:
-        return q0, q1
     nz = grid.shape[0]
     share = _hidden(grid, 0, nz - 1, d0, d1).mean(axis=1)
     while q0 > grid.ground_row and share[q0 - 1] >= SHADOW_ROW_SHARE:

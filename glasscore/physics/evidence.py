@@ -54,7 +54,7 @@ from glasscore.params import OpeningsParams
 from glasscore.physics.openings import Opening, box_classes
 from glasscore.physics.rays import BEHIND, FRONT, ON
 from glasscore.physics.walls import Wall
-from glasscore.projection import Projection, angles_deg
+from glasscore.projection import Projection, angles_deg, image_position
 
 REVEAL_DEPTH_M = 0.3
 DIM_GHOST_RATIO = 0.45
@@ -283,18 +283,23 @@ def _mirror_hits(beh: NDArray[np.float64], dist: NDArray[np.float64],
     """Which points (K, 3), relative to the scanner, at signed distances ``dist`` (K,)
     from a plane with unit ``normal``, land on a surface seen directly once mirrored
     about it; and the pixel each image falls in."""
-    row, col, rr, tol = _images(beh, dist, normal, proj, params)
+    row, col, rr, tol = _images(_mirrored(beh, dist, normal), proj, params)
     pix = row * proj.width + col
     return np.abs(first_range[pix] - rr) < tol, pix
 
 
-def _images(beh: NDArray[np.float64], dist: NDArray[np.float64], normal: NDArray[np.float64],
-            proj: Projection, params: OpeningsParams,
+def _mirrored(beh: NDArray[np.float64], dist: NDArray[np.float64],
+              normal: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The points ``beh`` (K, 3) mirrored about the plane with unit ``normal`` from
+    which they lie at signed distances ``dist`` (K,)."""
+    return beh - 2.0 * dist[:, None] * normal
+
+
+def _images(mir: NDArray[np.float64], proj: Projection, params: OpeningsParams,
             ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
                        NDArray[np.float64]]:
-    """The mirror images of ``beh`` about the plane: their pixel (row, col), range and
+    """The mirror images ``mir`` (:func:`_mirrored`): their pixel (row, col), range and
     the range tolerance of a match there (``reflection_tol_m`` plus 1 %)."""
-    mir = beh - 2.0 * dist[:, None] * normal
     az, el, rr = angles_deg(mir)
     row, col = proj.pixel_of(az, el)
     return row, col, rr, params.reflection_tol_m + 0.01 * rr
@@ -336,7 +341,8 @@ def _ghost_candidates(beh: NDArray[np.float64], dist: NDArray[np.float64],
     """
     if len(beh) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
-    row, col, rr, tol = _images(beh, dist, normal, proj, params)
+    mir = _mirrored(beh, dist, normal)
+    row, col, rr, tol = _images(mir, proj, params)
     hit = np.zeros(len(rr), dtype=bool)
     seen_pix = np.zeros(len(rr), dtype=np.int64)
     for dr, dc in GHOST_NEIGHBOURS if params.wide_ghost_search else ((0, 0),):
@@ -346,7 +352,7 @@ def _ghost_candidates(beh: NDArray[np.float64], dist: NDArray[np.float64],
         seen_pix[h] = pix[h]
         hit |= h
     if params.wide_ghost_search:
-        at, near_pix = _range_at(beh - 2.0 * dist[:, None] * normal, proj, first_range)
+        at, near_pix = _range_at(mir, proj, first_range)
         h = ~hit & (np.abs(at - rr) < tol)
         seen_pix[h] = near_pix[h]
         hit |= h
@@ -381,9 +387,8 @@ def _range_at(rel: NDArray[np.float64], proj: Projection, first_range: NDArray[n
     missed the tolerance of their own bin and its neighbours: 38 % of the corridor's
     reflections stayed in the cleaned cloud, and 55 % of those have a scanned point
     within 10 cm of their mirror image."""
-    az, el, _ = angles_deg(rel)
-    colf = (az + (180.0 - proj.az0_deg)) / proj.deg_per_px - 0.5
-    rowf = ((90.0 - proj.el0_deg) - el) / proj.deg_per_row - 0.5
+    pos = image_position(rel, proj.deg_per_px, proj.deg_el, proj.az0_deg, proj.el0_deg)
+    colf, rowf = pos[:, 0] - 0.5, pos[:, 1] - 0.5  # from the bins' centres
     c0, r0 = np.floor(colf).astype(np.int64), np.floor(rowf).astype(np.int64)
     fc, fr = colf - c0, rowf - r0
     vals, pix = [], []
