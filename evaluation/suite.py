@@ -13,7 +13,7 @@ A *suite definition* (``evaluation/suites/default.json``)::
                  "origin": [x, y, z], "rotation_deg": 0.0}, ...]}
 
 An entry may also name ``"physics"`` (a simulator preset, e.g. ``"real-glass-64"``) and
-``"pattern"`` (``"tls"`` or ``"ring64"``), passed to the simulator;
+``"pattern"`` (``"tls"``, ``"ring64"`` or ``"ring64-offsets"``), passed to the simulator;
 ``evaluation/suites/realistic.json`` runs every layout with the calibrated glass model.
 
 :func:`run_suite` writes, under its output folder, ``<preset>/detections/<scene>/`` (the

@@ -4,7 +4,7 @@
 
     glasscore-eval simulate LAYOUT --seed N --step DEG --out DIR
                             [--physics real-glass-64|real-glass-tls|real-glass-os1|legacy]
-                            [--pattern tls|ring64]
+                            [--pattern tls|ring64|ring64-offsets]
                             [--frames N] [--scene-file FILE.json] [--origin X Y Z]
                             [--rotation-deg A] [--name STEM] [--set physics_key=value ...]
                             [--stations N] [--overwrite]
@@ -19,8 +19,10 @@ a street sensor's range) or the original one (``legacy``, what the library and t
 committed suite use when nothing is given); ``--set`` changes single settings of it.
 ``--pattern`` picks the scan pattern: a TLS grid (``tls``, ``--step`` degrees, default
 0.2) or a 64-ring spinning lidar (``ring64``, the Pandar QT64's rings, ``--step`` =
-azimuth step, default 0.6, and ``--frames`` revolutions). Bad input exits with status 2
-and one line ``error: ...``. Progress goes to stderr when stderr is a terminal.
+azimuth step, default 0.6, and ``--frames`` revolutions; ``ring64-offsets``, the same
+with each channel's own azimuth offset, so the rings do not share one azimuth comb).
+Bad input exits with status 2 and one line ``error: ...``. Progress goes to stderr
+when stderr is a terminal.
 ``python -m glasscore.evaluation.simulate ...`` runs the same command stand-alone.
 """
 
@@ -65,8 +67,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"physics model (default {DEFAULT_PHYSICS}: calibrated to a measured "
                    "glass wall; legacy: the original model of the committed suite)")
     p.add_argument("--pattern", default="tls", choices=SCAN_PATTERNS,
-                   help="scan pattern: tls (a terrestrial scanner's grid, default) or ring64 "
-                   "(a 64-ring spinning lidar)")
+                   help="scan pattern: tls (a terrestrial scanner's grid, default), ring64 "
+                   "(a 64-ring spinning lidar) or ring64-offsets (the same with its "
+                   "channels' azimuth offsets)")
     p.add_argument("--frames", type=int, default=1, metavar="N",
                    help="ring64: revolutions of the still sensor in one file (default 1)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR",

@@ -313,6 +313,20 @@ PANDAR_QT64_ELEVATIONS_DEG: tuple[float, ...] = (
 #: measured table in ``real-glass-returns.md``).
 PANDAR_QT64_AZIMUTH_STEP_DEG = 0.6
 
+#: Azimuth offsets (degrees) of the same 64 channels, in the order of
+#: :data:`PANDAR_QT64_ELEVATIONS_DEG`: each channel fires this far from the encoder's
+#: azimuth (the same driver header, ``pandarQT_horizatal_azimuth_offset_map``): four
+#: banks of 16, at +6.0..+8.7, -4.9..-5.3, +5.5..+5.9 and -5.3..-7.9 degrees.
+PANDAR_QT64_AZIMUTH_OFFSETS_DEG: tuple[float, ...] = (
+    8.736, 8.314, 7.964, 7.669, 7.417, 7.198, 7.007, 6.838,
+    6.688, 6.554, 6.434, 6.326, 6.228, 6.140, 6.059, 5.987,
+    -5.270, -5.216, -5.167, -5.123, -5.083, -5.047, -5.016, -4.988,
+    -4.963, -4.942, -4.924, -4.910, -4.898, -4.889, -4.884, -4.881,
+    5.493, 5.496, 5.502, 5.512, 5.525, 5.541, 5.561, 5.584,
+    5.611, 5.642, 5.676, 5.716, 5.759, 5.808, 5.862, 5.921,
+    -5.330, -5.396, -5.469, -5.550, -5.640, -5.740, -5.850, -5.974,
+    -6.113, -6.269, -6.447, -6.651, -6.887, -7.163, -7.493, -7.892)
+
 
 @dataclass(frozen=True)
 class RingGrid:
@@ -326,6 +340,13 @@ class RingGrid:
     azimuths are not locked to the frame): column ``j`` belongs to frame
     ``j % frames``.
 
+    ``azimuth_offsets_deg`` (one per ring, in the order of ``elevations_deg``; empty for
+    none) are the channels' own azimuth offsets: ring ``i`` fires that far from the
+    encoder's azimuth, so the rings do not share one azimuth comb. A still sensor's
+    turn covers the full circle on every ring, so only each offset modulo the step
+    changes where the rays go: column ``j`` of ring ``i`` points at the column's
+    azimuth plus that remainder.
+
     Examples
     --------
     >>> g = RingGrid.pandar_qt64()
@@ -337,14 +358,24 @@ class RingGrid:
     azimuth_step: float = PANDAR_QT64_AZIMUTH_STEP_DEG
     frames: int = 1
     name: str = "ring"
+    azimuth_offsets_deg: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        el = tuple(sorted((float(e) for e in self.elevations_deg), reverse=True))
+        raw = [float(e) for e in self.elevations_deg]
+        offsets = [float(o) for o in self.azimuth_offsets_deg]
+        if offsets and len(offsets) != len(raw):
+            raise ParameterError(f"{len(offsets)} azimuth offsets for {len(raw)} rings")
+        if not all(math.isfinite(o) and abs(o) <= 180.0 for o in offsets):
+            raise ParameterError("azimuth offsets must be finite, within 180 degrees")
+        order = sorted(range(len(raw)), key=lambda i: raw[i], reverse=True)
+        el = tuple(raw[i] for i in order)
         if not el or not all(math.isfinite(e) and -90.0 < e < 90.0 for e in el):
             raise ParameterError("ring elevations must be finite, in (-90, 90) degrees")
         if len(set(el)) != len(el):
             raise ParameterError("ring elevations must differ")
         object.__setattr__(self, "elevations_deg", el)
+        object.__setattr__(self, "azimuth_offsets_deg",
+                           tuple(offsets[i] for i in order) if offsets else ())
         if not (math.isfinite(self.azimuth_step) and 0.005 <= self.azimuth_step <= 10.0):
             raise ParameterError(f"azimuth step must be in 0.005..10 degrees, got "
                                  f"{self.azimuth_step}")
@@ -354,8 +385,14 @@ class RingGrid:
 
     @classmethod
     def pandar_qt64(cls, *, frames: int = 1,
-                    azimuth_step_deg: float = PANDAR_QT64_AZIMUTH_STEP_DEG) -> RingGrid:
-        """The 64 rings of a Hesai Pandar QT64 (:data:`PANDAR_QT64_ELEVATIONS_DEG`)."""
+                    azimuth_step_deg: float = PANDAR_QT64_AZIMUTH_STEP_DEG,
+                    azimuth_offsets: bool = False) -> RingGrid:
+        """The 64 rings of a Hesai Pandar QT64 (:data:`PANDAR_QT64_ELEVATIONS_DEG`), with
+        ``azimuth_offsets`` its channels' own azimuth offsets as well
+        (:data:`PANDAR_QT64_AZIMUTH_OFFSETS_DEG`, pattern ``ring64-offsets``)."""
+        if azimuth_offsets:
+            return cls(PANDAR_QT64_ELEVATIONS_DEG, azimuth_step_deg, frames,
+                       "ring64-offsets", PANDAR_QT64_AZIMUTH_OFFSETS_DEG)
         return cls(PANDAR_QT64_ELEVATIONS_DEG, azimuth_step_deg, frames, "ring64")
 
     @property
@@ -390,9 +427,18 @@ class RingGrid:
         """The revolution each column belongs to."""
         return np.asarray(cols) % self.frames
 
+    def ring_phase_deg(self, rows: NDArray[np.intp] | int) -> NDArray[np.float64]:
+        """How far each ring's rays lie past their column's azimuth: its azimuth offset
+        modulo the step (0 without offsets), degrees in ``[0, step)``."""
+        if not self.azimuth_offsets_deg:
+            return np.zeros(np.shape(rows), dtype=np.float64)
+        off = np.asarray(self.azimuth_offsets_deg, dtype=np.float64)[np.asarray(rows)]
+        return np.mod(off, self.step_deg)
+
     def directions(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> NDArray[np.float64]:
         """Unit directions (K, 3) for ray grid indices ``rows``, ``cols`` (K,)."""
-        return _unit_directions(self.elevation_deg(rows), self.azimuth_deg(cols))
+        return _unit_directions(self.elevation_deg(rows),
+                                self.azimuth_deg(cols) + self.ring_phase_deg(rows))
 
     @property
     def tile_shape(self) -> tuple[int, int]:
@@ -405,19 +451,25 @@ class RingGrid:
 
     @property
     def pad_deg(self) -> float:
-        return self.azimuth_step
+        # a ring's phase is under one step (ring_phase_deg): one step more covers it
+        return self.azimuth_step * (2.0 if self.azimuth_offsets_deg else 1.0)
 
     def describe(self) -> dict[str, object]:
         """The pattern as recorded in ``scene.json``."""
-        return {"pattern": self.name, "azimuth_step_deg": self.azimuth_step,
-                "frames": self.frames, "elevations_deg": list(self.elevations_deg)}
+        out: dict[str, object] = {
+            "pattern": self.name, "azimuth_step_deg": self.azimuth_step,
+            "frames": self.frames, "elevations_deg": list(self.elevations_deg)}
+        if self.azimuth_offsets_deg:
+            out["azimuth_offsets_deg"] = list(self.azimuth_offsets_deg)
+        return out
 
 
 ScanPattern = RayGrid | RingGrid
 
-#: Scan pattern names (``--pattern``): ``tls`` (a :class:`RayGrid` with ``step_deg``) and
-#: ``ring64`` (:meth:`RingGrid.pandar_qt64`; ``step_deg``, if given, is its azimuth step).
-SCAN_PATTERNS = ("tls", "ring64")
+#: Scan pattern names (``--pattern``): ``tls`` (a :class:`RayGrid` with ``step_deg``),
+#: ``ring64`` (:meth:`RingGrid.pandar_qt64`; ``step_deg``, if given, is its azimuth step)
+#: and ``ring64-offsets`` (the same with its channels' azimuth offsets).
+SCAN_PATTERNS = ("tls", "ring64", "ring64-offsets")
 
 
 def scan_pattern(name: str, /, *, step_deg: float | None = None, frames: int = 1,
@@ -429,11 +481,11 @@ def scan_pattern(name: str, /, *, step_deg: float | None = None, frames: int = 1
         if frames != 1:
             raise ParameterError("frames applies to ring patterns only")
         return RayGrid(float(step_deg), min_elevation_deg)
-    if name == "ring64":
+    if name in ("ring64", "ring64-offsets"):
         return RingGrid.pandar_qt64(
             frames=frames,
             azimuth_step_deg=PANDAR_QT64_AZIMUTH_STEP_DEG if step_deg is None
-            else float(step_deg))
+            else float(step_deg), azimuth_offsets=name == "ring64-offsets")
     raise ParameterError(f"unknown scan pattern {name!r}; expected one of "
                          f"{', '.join(SCAN_PATTERNS)}")
 

@@ -36,6 +36,26 @@ come from real scans:
 - **Thinning** (``thin-2cm``, ``thin-5cm``, ``thin-10cm``): one point per voxel (the
   first in the file's order), as exports and merged clouds are thinned: the real street
   facades measured had about 5 cm spacing.
+- **Motion during one turn** (``motion``): a spinning lidar carried at walking pace
+  (1 m/s, the issue's figure for a hand-held run; 1.4 m/s is the usual mean walking
+  speed) turns once in 0.1 s (10 Hz, the QT64's and OS1's rate), so the sensor moves
+  0.1 m during one frame. A frame written without de-skewing holds each return where
+  the sensor saw it from, in the frame of the turn's start: a point measured at time
+  ``t`` into the turn lies ``v t`` short of where it is. The frame starts and ends
+  behind the sensor (Ouster's encoder zero is along its lidar frame's +x axis, toward
+  its external connector at the back, "Lidar Coordinate Frame" in Ouster's sensor
+  documentation), opposite the scene's first window, and the sensor walks toward that
+  window, as the operator stress faces it; azimuth grows with time. The scanner file
+  keeps the turn's start, as a frame's timestamp is its first column's. Every point's
+  time comes from its azimuth around the scanner, so a TLS scene is skewed as if a
+  10 Hz sensor had taken its pattern. A mobile run has its motion in its trajectory
+  and is refused.
+- **Per-channel azimuth offsets** (``azimuth-offsets``): the scene simulated again, with
+  the same layout, physics and noise seed, by the QT64 with each channel's own
+  azimuth offset (pattern ``ring64-offsets``,
+  :data:`~.raycast.PANDAR_QT64_AZIMUTH_OFFSETS_DEG` from Hesai's driver): its rings
+  do not share one azimuth comb. The truth is the simulator's own. Only frames of
+  the QT64 pattern take it; a TLS scene or a mobile run is refused.
 - **No intensity** (``no-intensity``): intensity all zero (the reader then reports
   none), as many exports and the real PCD rooms have.
 - **No return numbers** (``no-returns``): every point a single echo (LAS
@@ -69,9 +89,10 @@ come from real scans:
   comes from ``truth/points.npz``'s ``station`` (a survey or mobile run) or the scene's
   one scanner.
 
-The last three need a scene made from a layout with such surfaces (``storefront``); the
-others work on any LAS/LAZ scene. Only ``operator`` and ``packets-15`` need the
-scanner's position.
+The street stresses (``cut-signs``, ``no-ground``, ``occlusion``) need a scene made from
+a layout with such surfaces (``storefront``); ``azimuth-offsets`` needs a frame of the
+64-ring pattern; the others work on any LAS/LAZ scene. ``operator``, ``packets-15`` and
+``motion`` need the scanner's position.
 
 The truth: each region's cut cloud keeps only its points that remain (a region left
 with fewer than 3 points keeps its rectangle alone, which the scoring uses anyway);
@@ -116,6 +137,10 @@ STRESSES: dict[str, Stress] = {s.name: s for s in (
     Stress("thin-2cm", "one point per 2 cm voxel"),
     Stress("thin-5cm", "one point per 5 cm voxel"),
     Stress("thin-10cm", "one point per 10 cm voxel"),
+    Stress("motion", "the sensor walking at 1 m/s during its 0.1 s turn (10 Hz), the "
+                     "frame not de-skewed"),
+    Stress("azimuth-offsets", "the frame simulated again with the 64-ring head's "
+                              "per-channel azimuth offsets (ring lidars only)"),
     Stress("no-intensity", "intensity all zero"),
     Stress("no-returns", "every point a single echo"),
     Stress("cut-signs", "shop signs cut out of the cloud (0.1 m around their boxes)"),
@@ -139,6 +164,9 @@ OPERATOR_RANGE_M = (0.4, 1.5)
 OPERATOR_SHARE = 0.20
 #: A truth window of which the operator hides this share of the points is out of view.
 OPERATOR_HIDES = 0.5
+#: Motion during one turn: the sensor's speed (m/s) and its turn's period (s, 10 Hz).
+MOTION_SPEED_M_S = 1.0
+MOTION_TURN_S = 0.1
 #: Lost packets: runs of this many consecutive returns.
 BURST_RUN = (30, 600)
 #: Lost packets across the rings: azimuth columns per packet (Ouster OS1).
@@ -278,6 +306,68 @@ def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
     new_r = rng.uniform(*OPERATOR_RANGE_M, size=k)
     out[pick] = sensor[pick] + rel[pick] / r[pick, None] * new_r[:, None]
     return out, moved
+
+
+def _skewed(points: NDArray[np.float64], scanner: NDArray[np.float64],
+            facing: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The points as a sensor at ``scanner`` at the start of its turn, walking along
+    ``facing`` (horizontal) during it, writes them without de-skewing."""
+    rel = points - scanner
+    behind = np.arctan2(-facing[1], -facing[0])
+    az = np.arctan2(rel[:, 1], rel[:, 0])
+    t = np.mod(az - behind, 2 * np.pi) / (2 * np.pi) * MOTION_TURN_S
+    way = np.array([facing[0], facing[1], 0.0], dtype=np.float64)
+    norm = float(np.linalg.norm(way))
+    way = way / norm if norm > 1e-12 else np.array([1.0, 0.0, 0.0])
+    return points - (MOTION_SPEED_M_S * t)[:, None] * way[None, :]
+
+
+def _resimulated(s: Path, d: Path, stress: str, seed: int) -> Path:
+    """``azimuth-offsets``: the scene folder ``s`` simulated again into ``d`` by the QT64
+    with its channels' azimuth offsets (same layout, physics and noise seed)."""
+    from dataclasses import fields
+
+    from .folder import write_scene_folder
+    from .model import load_scene_json
+    from .physics import PhysicsParams, physics_preset
+    from .raycast import PANDAR_QT64_ELEVATIONS_DEG, RingGrid
+
+    doc = _scene_doc(s, stress)
+    sim = doc.get("simulation")
+    pattern = sim.get("pattern") if isinstance(sim, dict) else None
+    if (not isinstance(sim, dict) or not isinstance(pattern, dict)
+            or pattern.get("pattern") != "ring64"):
+        raise GlassError(f"{s.name}: the {stress} stress is for frames of the 64-ring "
+                         "lidar (pattern ring64); a TLS has one beam")
+    if "mobile" in sim or "stations" in sim or any(s.glob("*.trajectory.csv")):
+        raise GlassError(f"{s.name}: the {stress} stress is for one still frame, not a "
+                         "mobile run or a survey")
+    elevations = pattern.get("elevations_deg")
+    if not isinstance(elevations, list) or sorted(float(e) for e in elevations) != sorted(
+            PANDAR_QT64_ELEVATIONS_DEG):
+        raise GlassError(f"{s.name}: the {stress} stress needs the QT64's rings")
+    grid = RingGrid.pandar_qt64(frames=int(pattern.get("frames", 1)),
+                                azimuth_step_deg=float(pattern["azimuth_step_deg"]),
+                                azimuth_offsets=True)
+    recorded = sim.get("physics")
+    if isinstance(recorded, dict):
+        known = {f.name for f in fields(PhysicsParams)}
+        physics = PhysicsParams(**{k: v for k, v in recorded.items() if k in known})
+    else:
+        physics = physics_preset(str(sim.get("physics_preset", "legacy")))
+    scene = load_scene_json(s / "scene.json")
+    from glasscore.evaluation.suite import scene_scan_path
+
+    compress = scene_scan_path(s).suffix.lower() == ".laz"
+    noise = sim.get("seed")
+    write_scene_folder(scene, d, physics=physics, pattern=grid, overwrite=True,
+                       seed=None if noise is None else int(noise), compress=compress)
+    out = json.loads((d / "scene.json").read_text(encoding="utf-8"))
+    out["stress"] = {"name": stress, "description": STRESSES[stress].description,
+                     "seed": seed, "points_kept": int(out["simulation"]["n_points"]),
+                     "operator_points": 0, "hidden_regions": []}
+    (d / "scene.json").write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    return d
 
 
 def _walking(trajectory: Path, gps_time: NDArray[np.float64], /,
@@ -483,6 +573,8 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         raise GlassError(f"unknown stress {stress!r}; expected one of {', '.join(STRESSES)}")
     s, d = Path(src), Path(dst)
     scan_path = scene_scan_path(s)
+    if stress == "azimuth-offsets":
+        return _resimulated(s, d, stress, seed)
     if scan_path.suffix.lower() not in (".las", ".laz"):
         raise GlassError(f"{scan_path.name}: a stress needs a LAS/LAZ scene")
     from glasscore.evaluation.simulate.building import TRUTH_SCANNER_FILE, read_truth_scanner
@@ -492,7 +584,7 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     trajectory = scan_path.with_name(f"{scan_path.stem}.trajectory.csv")
     kept = s / "truth" / TRUTH_SCANNER_FILE  # a registered export keeps it with the truth
     truth_scanner = scanner if scanner is not None else read_truth_scanner(s)
-    if scanner is None and stress in ("operator", "packets-15"):
+    if scanner is None and stress in ("operator", "packets-15", "motion"):
         raise GlassError(f"{s.name}: the {stress} stress needs a one-scan scene with its "
                          "scanner file")
     rng = np.random.default_rng(seed)
@@ -536,6 +628,14 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         pts, moved, dropped, hidden, extra = _occlusion(s, las, pts, scanner,
                                                         list(truth.regions), rng)
         keep &= ~dropped
+        las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
+    if stress == "motion" and scanner is not None:
+        if trajectory.is_file():
+            raise GlassError(f"{s.name}: a mobile run has its motion in its trajectory; "
+                             "the motion stress is for one frame")
+        first = (truth.regions[0].rect.center if truth.regions
+                 else scanner + np.array([1.0, 0.0, 0.0]))
+        pts = _skewed(pts, scanner, np.asarray(first, dtype=np.float64) - scanner)
         las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
     if stress == "operator" and scanner is not None:
         if trajectory.is_file():  # a mobile run: the sensor walks, the operator behind it

@@ -27,9 +27,11 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 #: Stresses that need a street (the storefront layout): tested on one below.
 STREET_ONLY = ("cut-signs", "no-ground", "occlusion")
+#: Stresses that need a frame of the 64-ring lidar: tested on one below.
+RING_ONLY = ("azimuth-offsets",)
 
 
-@pytest.mark.parametrize("name", sorted(set(STRESSES) - set(STREET_ONLY)))
+@pytest.mark.parametrize("name", sorted(set(STRESSES) - set(STREET_ONLY) - set(RING_ONLY)))
 def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name: str):
     import json
 
@@ -98,6 +100,24 @@ def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name
     elif name == "no-returns":
         las = laspy.read(next(out.glob("*.la[sz]")))
         assert np.all(np.asarray(las.return_number) == 1) and n1 == n0
+    elif name == "motion":
+        assert n1 == n0  # the file's order is kept: point k is point k
+        shift = after.scan.points - before.scan.points
+        assert np.allclose(after.scanner, before.scanner)
+        assert np.abs(shift[:, 2]).max() < 2e-3  # walking on level ground
+        size = np.linalg.norm(shift, axis=1)
+        assert size.max() == pytest.approx(0.1, abs=3e-3)  # 1 m/s for 0.1 s
+        # one way for every point: back, against the walk toward the first window
+        way = before.truth.regions[0].rect.center - before.scanner
+        way[2] = 0
+        way /= np.linalg.norm(way)
+        big = size > 0.01
+        assert np.allclose(-shift[big] / size[big, None], way, atol=0.05)
+        # the time of a return grows with its azimuth from behind the sensor
+        rel = before.scan.points - before.scanner
+        az = np.arctan2(rel[:, 1], rel[:, 0])
+        t = np.mod(az - np.arctan2(-way[1], -way[0]), 2 * np.pi) / (2 * np.pi) * 0.1
+        assert np.allclose(size, t, atol=2e-3)
 
 
 def _kept_rows(scene: Path, out: Path) -> np.ndarray:
@@ -105,6 +125,58 @@ def _kept_rows(scene: Path, out: Path) -> np.ndarray:
     b = read_scan(next(out.glob("*.la[sz]"))).points
     view = lambda p: np.ascontiguousarray(p).view("V24").ravel()  # noqa: E731
     return np.flatnonzero(np.isin(view(a), view(b)))
+
+
+def test_the_azimuth_offsets_stress_gives_each_ring_its_own_comb(tmp_path: Path):
+    """The frame simulated again by the QT64 with its channels' azimuth offsets: each
+    ring's returns lie on its own comb, the offset modulo the step past the columns,
+    and the truth is the simulator's own (it loads against the new scan)."""
+    from glasscore.evaluation.simulate.raycast import (
+        PANDAR_QT64_AZIMUTH_OFFSETS_DEG,
+        PANDAR_QT64_ELEVATIONS_DEG,
+    )
+
+    src = tmp_path / "ring"
+    write_scene_folder(build_scene("glass_corridor", seed=1), src, pattern="ring64",
+                       physics="real-glass-64", seed=1)
+    out = stress_scene(src, tmp_path / "offsets", "azimuth-offsets")
+    before, after = load_scene(src), load_scene(out)
+    assert [r.id for r in after.truth.regions] == [r.id for r in before.truth.regions]
+    assert len(load_point_truth(out)["kind"]) == len(after.scan.points)
+    step = 0.6
+
+    def phases(scan_points: np.ndarray, scanner: np.ndarray) -> dict[float, float]:
+        rel = scan_points - scanner
+        el = np.degrees(np.arctan2(rel[:, 2], np.hypot(rel[:, 0], rel[:, 1])))
+        az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
+        out: dict[float, float] = {}
+        for e in PANDAR_QT64_ELEVATIONS_DEG:
+            ring = np.abs(el - e) < 0.02  # range noise is along the ray
+            if ring.sum() < 50:
+                continue
+            # the phase past the columns' azimuths, -180 + (j + 0.5) * step
+            frac = np.mod(az[ring] + 180.0 - step / 2, step) / step * 2 * np.pi
+            out[e] = float(np.mod(np.angle(np.exp(1j * frac).mean()), 2 * np.pi)
+                           / (2 * np.pi) * step)
+        return out
+
+    plain = phases(before.scan.points, before.scanner)
+    shifted = phases(after.scan.points, after.scanner)
+    assert len(shifted) > 40
+    assert max(min(p, step - p) for p in plain.values()) < 0.02  # one comb
+    want = dict(zip(PANDAR_QT64_ELEVATIONS_DEG, PANDAR_QT64_AZIMUTH_OFFSETS_DEG, strict=True))
+    for e, p in shifted.items():
+        d = abs(p - np.mod(want[e], step))
+        assert min(d, step - d) < 0.02, e
+    assert len({round(p, 2) for p in shifted.values()}) > 20  # no longer one comb
+
+
+def test_the_azimuth_offsets_stress_refuses_a_tls_scene(scene: Path, tmp_path: Path):
+    from glasscore.errors import GlassError
+
+    with pytest.raises(GlassError, match="64-ring"):
+        stress_scene(scene, tmp_path / "x", "azimuth-offsets")
+    assert not (tmp_path / "x").exists()  # nothing written
 
 
 def test_an_unknown_stress_is_refused(scene: Path, tmp_path: Path):
@@ -202,6 +274,13 @@ def test_the_operator_walks_behind_the_sensor_of_a_mobile_run(tmp_path: Path):
     assert np.allclose(d0, rel / r1[moved, None], atol=5e-3)  # millimetre coordinates
     doc = json.loads((out / "scene.json").read_text(encoding="utf-8"))
     assert doc["stress"]["hidden_regions"] == []  # a run sees its windows from elsewhere too
+    # its motion is in its trajectory: the one-frame stresses refuse it, writing nothing
+    from glasscore.errors import GlassError
+
+    for name in ("motion", "azimuth-offsets"):
+        with pytest.raises(GlassError, match="mobile run") as err:
+            stress_scene(run, tmp_path / name, name)
+        assert not (tmp_path / name).exists(), err.value
 
 
 # ---------------------------------------------------------------- occlusion (street obstacles)
