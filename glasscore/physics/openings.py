@@ -13,6 +13,7 @@ keeps them apart. A plane whose "opening" covers most of it is reported as no wa
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -86,7 +87,8 @@ def wall_openings(k: int, wall: Wall, proj: Projection, cl: Classes, cls_img: ND
     by_lab = split_by_label(lab_px, flat_labels[lab_px], n_lab)
     parts = [op for comp in by_lab if len(comp) >= 4
              if (op := _opening_from_pixels(proj, wall, k, comp)) is not None]
-    merged = _merge_split_panes(parts, wall, proj, cls_img, params=params)
+    merged = _merge_split_panes(parts, wall, proj, cls_img, params=params,
+                                empty=cl.n_all == 0)
     wall_counts = cl.n_all[mask & (cl.n_all > 0)]
     rays_per_px = float(np.median(wall_counts)) if len(wall_counts) else 1.0
     extent = (wall.u_range[1] - wall.u_range[0]) * (wall.z_range[1] - wall.z_range[0])
@@ -477,12 +479,15 @@ def _on_grid(x: float, grid: tuple[float, float] | None, *, tol: float) -> bool:
 
 
 def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
-                       cls_img: NDArray[np.int8], *, params: OpeningsParams) -> list[Opening]:
+                       cls_img: NDArray[np.int8], *, params: OpeningsParams,
+                       empty: NDArray[np.bool_] | None = None) -> list[Opening]:
     """Join pieces of one pane that an occluder in front (a beam, a column) cut apart.
 
     Two pieces join when they line up (same extent across the gap within 0.15 m or 15 %),
     the gap is at most ``bridge_m`` and is mostly occluded; a gap showing the wall itself
-    (a mullion, a transom) keeps them apart.
+    (a mullion, a transom) keeps them apart. With ``empty`` (H * W, the bins without a
+    return), an opening is cut where a line of the wall's separator grid crosses it in
+    lost data (:func:`_split_on_lost_lines`).
     """
     ops = list(parts)
     # Panes of a curtain wall are alike: where a wall has a grid of them, two pieces that
@@ -523,7 +528,104 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
         ops[i] = merged
         alive.append(merged)
         del ops[j]
+    if empty is not None and typical is not None:
+        ops = [part for op in ops
+               for part in _split_on_lost_strips(op, wall, proj, grids, typical, empty)]
     return _completed_to_grid(ops, wall, proj, cls_img, grids, params=params)
+
+
+#: A strip across an opening is lost data where at least this share of the samples
+#: along it, across the opening, fall in bins without a return, and as large a share
+#: does so for ``LOST_LINE_BEYOND_PX`` pixels past the opening's edges on both sides:
+#: the empty strip runs on out of the opening, as a lost packet's columns (a lost ring)
+#: run across the whole view. A pane's glass with nothing in range behind it is empty
+#: too, but its frame beyond its edges is not. One side is not enough: on the shared
+#: real street frames the sky above a facade's top row of "openings" is empty as well,
+#: and those were cut into more false windows (3 more on two of the six frames).
+LOST_LINE_SHARE = 0.8
+LOST_LINE_BEYOND_PX = 3
+
+
+def _split_on_lost_strips(op: Opening, wall: Wall, proj: Projection,
+                          grids: tuple[tuple[float, float] | None, ...],
+                          typical: tuple[float, ...], empty: NDArray[np.bool_],
+                          ) -> list[Opening]:
+    """``op`` cut where a strip of lost data crosses it, if it is larger than one of its
+    wall's panes; ``[op]`` otherwise.
+
+    A scan that loses a packet loses a band of azimuth columns of every ring, and
+    :func:`glasscore.physics.rays.lost_returns` keeps such a band where it crosses a
+    window inside the window (the bins on both sides of it went through). Where the
+    band covers a mullion of a curtain wall, the two panes beside it become one
+    opening, wider than ``MAX_MERGED_SHARE`` times the wall's typical pane (the
+    area-weighted median of its pieces, as :func:`_merge_split_panes` joins no larger).
+    Such an opening is cut in each strip of lost data across it (see
+    :data:`LOST_LINE_SHARE`) at least ``MIN_PANE_M`` from its edges: at the line of the
+    wall's separator grid in the strip where the wall has one, else in the strip's
+    middle, where the unseen mullion is most likely to be. Only mullions are sought
+    so: a lost packet takes columns, and on the shared real street frames of a 32-ring
+    lidar, empty rows (between its rings) cut narrow openings into stacked pieces.
+    """
+    boxes = [op.box]
+    for axis in (0,):  # lost packets are azimuth columns: strips across the wall's rows
+        out: list[tuple[float, float, float, float]] = []
+        for box in boxes:
+            lo, hi = (box[0], box[1]) if axis == 0 else (box[2], box[3])
+            o_lo, o_hi = (box[2], box[3]) if axis == 0 else (box[0], box[1])
+            n_panes = round((hi - lo) / typical[axis])
+            if (hi - lo <= MAX_MERGED_SHARE * typical[axis] or n_panes < 2
+                    or hi - lo < 2 * MIN_PANE_M):
+                out.append(box)
+                continue
+            px = pixel_size(op, axis)
+            xs = np.arange(lo + MIN_PANE_M, hi - MIN_PANE_M + 1e-9, max(0.5 * px, 0.01))
+            lost = np.array([_lost_line(wall, proj, empty, axis, float(x), o_lo, o_hi,
+                                        pixel_size(op, 1 - axis)) for x in xs], dtype=bool)
+            cuts = []
+            for run in np.split(np.flatnonzero(lost), np.flatnonzero(np.diff(
+                    np.flatnonzero(lost)) > 1) + 1):
+                if len(run) == 0:
+                    continue
+                a, b = float(xs[run[0]]), float(xs[run[-1]])
+                cut = 0.5 * (a + b)
+                grid = grids[axis]
+                if grid is not None:
+                    x0, step = grid
+                    line = x0 + step * np.round((cut - x0) / step)
+                    if a - 0.5 * px <= line <= b + 0.5 * px:
+                        cut = float(line)
+                cuts.append(cut)
+            # as many cuts as the opening is panes, each the strip nearest a pane's edge
+            # if the opening were that many typical panes
+            chosen = set()
+            for k in range(1, n_panes):
+                want = lo + k * (hi - lo) / n_panes
+                near = [c for c in cuts if abs(c - want) <= 0.5 * typical[axis]]
+                if near:
+                    chosen.add(min(near, key=lambda c: abs(c - want)))
+            edges = [lo, *sorted(chosen), hi]
+            for e0, e1 in itertools.pairwise(edges):
+                out.append((e0, e1, box[2], box[3]) if axis == 0 else (box[0], box[1], e0, e1))
+        boxes = out
+    if len(boxes) == 1:
+        return [op]
+    return _parts_in_boxes(op, boxes, wall, proj)
+
+
+def _lost_line(wall: Wall, proj: Projection, empty: NDArray[np.bool_], axis: int,
+               line: float, o_lo: float, o_hi: float, px: float) -> bool:
+    """Whether the wall's line at ``line`` (u for ``axis`` 0, z for 1) from ``o_lo`` to
+    ``o_hi`` across it lies in lost data (see :data:`LOST_LINE_SHARE`)."""
+    n = int(np.clip(np.ceil(4 * (o_hi - o_lo) / max(px, 1e-3)), BOX_SAMPLES_MIN,
+                    BOX_SAMPLES_MAX))
+    across = o_lo + (np.arange(n) + 0.5) * ((o_hi - o_lo) / n)
+    beyond = (np.arange(1, 4 * LOST_LINE_BEYOND_PX + 1) / 4) * px
+    shares = []
+    for other in (across, o_lo - beyond, o_hi + beyond):
+        at = np.full(len(other), line)
+        uu, zz = (at, other) if axis == 0 else (other, at)
+        shares.append(float(np.mean(empty[_sample_pixels(wall, proj, uu, zz)])))
+    return shares[0] >= LOST_LINE_SHARE and min(shares[1], shares[2]) >= LOST_LINE_SHARE
 
 
 def _join_candidates(ops: list[Opening], typical: tuple[float, ...] | None,
@@ -864,6 +966,13 @@ def split_at_frames(op: Opening, wall: Wall, proj: Projection, rel: NDArray[np.f
         boxes = out
     if len(boxes) == 1:
         return [op]
+    return _parts_in_boxes(op, boxes, wall, proj)
+
+
+def _parts_in_boxes(op: Opening, boxes: list[tuple[float, float, float, float]],
+                    wall: Wall, proj: Projection) -> list[Opening]:
+    """``op`` as one opening per box, each with the pixels whose centres fall in it
+    (``[op]`` if none does)."""
     rows, cols = np.divmod(op.pixels, proj.width)
     d = proj.direction_of(cols + 0.5, rows + 0.5)
     hit = d * (wall.c / (d @ wall.normal))[:, None]
