@@ -539,9 +539,8 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
 #: does so for ``LOST_LINE_BEYOND_PX`` pixels past the opening's edges on both sides:
 #: the empty strip runs on out of the opening, as a lost packet's columns (a lost ring)
 #: run across the whole view. A pane's glass with nothing in range behind it is empty
-#: too, but its frame beyond its edges is not. One side is not enough: on the shared
-#: real street frames the sky above a facade's top row of "openings" is empty as well,
-#: and those were cut into more false windows (3 more on two of the six frames).
+#: too, but its frame beyond its edges is not. Counting a strip past one edge only, two
+#: of the six labelled real street frames got 3 more false windows.
 LOST_LINE_SHARE = 0.8
 LOST_LINE_BEYOND_PX = 3
 
