@@ -1029,7 +1029,18 @@ def _split_box(box: tuple[float, float, float, float], u: NDArray[np.float64],
             j += 1
         a, b, k0 = lo + k * step, lo + (j + 1) * step, k
         k = j + 1
-        if (j - k0 + 1) * step > max(MAX_FRAME_M, 2 * step) + 1e-9 \
+        # The member's width is that of the strips holding its returns themselves: a
+        # strip is a member where it or it and its right-hand neighbour together hold
+        # them, so the strip left of a mullion straddling two strips is one too. With
+        # the rings of a lidar on combs of their own (per-channel azimuth offsets), a
+        # 5 cm mullion's returns spread over two strips of 0.116 m, and the run of
+        # three, 0.35 m, read as too wide for a mullion (two panes merged).
+        t0, t1 = k0, j
+        while t0 < t1 and share[t0] < PANE_RUN_SHARE:
+            t0 += 1
+        while t1 > t0 and share[t1] < PANE_RUN_SHARE:
+            t1 -= 1
+        if (t1 - t0 + 1) * step > max(MAX_FRAME_M, 2 * step) + 1e-9 \
                 or a - lo < MIN_PANE_M or hi - b < MIN_PANE_M:
             continue  # too wide for a mullion (a wall between two openings), or at an edge
         n_side = max(round(MIN_PANE_M / step), 1)

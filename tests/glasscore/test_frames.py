@@ -284,3 +284,25 @@ def test_a_wall_whose_points_mostly_got_no_normal_is_still_a_wall(others, found)
     assert (len(walls) == 1) == found
     if found:
         assert walls[0].c == pytest.approx(-4.0, abs=0.02)
+
+
+def test_a_mullion_whose_returns_spread_over_two_strips_still_splits():
+    """With the rings of a lidar on combs of their own (per-channel azimuth offsets), a
+    mullion's returns land anywhere across it, in two strips: the left one holds them on
+    two rows of three, the right one on every row. The strip left of the two is a member
+    too (it and its right-hand neighbour hold them), and the run of three strips, 0.35 m,
+    read as too wide for a mullion: the two panes stayed one opening."""
+    from glasscore.physics.openings import _split_box
+
+    step, rows = 0.116, np.arange(0.05, 2.8, 0.17)
+    lo = 0.0
+    left = lo + 8.5 * step  # the mullion's returns: strips 8 and 9
+    right = lo + 9.5 * step
+    u = np.concatenate([np.full(len(rows), right),
+                        np.full(len(rows), left)[np.arange(len(rows)) % 3 != 0]])
+    z = np.concatenate([rows, rows[np.arange(len(rows)) % 3 != 0]])
+    frame = np.ones(len(u), dtype=bool)
+    box = (lo, 2.0, 0.0, 2.8)
+    parts = _split_box(box, u, z, frame, 0, (step, 0.17))
+    assert len(parts) == 2
+    assert parts[0][1] <= left + 1e-9 and parts[1][0] >= right - 1e-9
