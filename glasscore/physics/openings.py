@@ -486,8 +486,8 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     Two pieces join when they line up (same extent across the gap within 0.15 m or 15 %),
     the gap is at most ``bridge_m`` and is mostly occluded; a gap showing the wall itself
     (a mullion, a transom) keeps them apart. With ``empty`` (H * W, the bins without a
-    return), an opening is cut where a line of the wall's separator grid crosses it in
-    lost data (:func:`_split_on_lost_lines`).
+    return), an opening wider than a pane is then cut where a strip of lost data crosses
+    it (:func:`_split_on_lost_strips`).
     """
     ops = list(parts)
     # Panes of a curtain wall are alike: where a wall has a grid of them, two pieces that
@@ -537,8 +537,8 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
 #: A strip across an opening is lost data where at least this share of the samples
 #: along it, across the opening, fall in bins without a return, and as large a share
 #: does so for ``LOST_LINE_BEYOND_PX`` pixels past the opening's edges on both sides:
-#: the empty strip runs on out of the opening, as a lost packet's columns (a lost ring)
-#: run across the whole view. A pane's glass with nothing in range behind it is empty
+#: the empty strip runs on out of the opening, as a lost packet's columns run across
+#: the whole view. A pane's glass with nothing in range behind it is empty
 #: too, but its frame beyond its edges is not. Counting a strip past one edge only, two
 #: of the six labelled real street frames got 3 more false windows.
 LOST_LINE_SHARE = 0.8
