@@ -104,7 +104,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -306,6 +306,13 @@ def _operator(points: NDArray[np.float64], scanner: NDArray[np.float64],
     new_r = rng.uniform(*OPERATOR_RANGE_M, size=k)
     out[pick] = sensor[pick] + rel[pick] / r[pick, None] * new_r[:, None]
     return out, moved
+
+
+def _facing(regions: Sequence[Any], scanner: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The way a one-station sensor faces: toward the scene's first window (+x where
+    it has none), as the operator and motion stresses place it."""
+    first = regions[0].rect.center if regions else scanner + np.array([1.0, 0.0, 0.0])
+    return np.asarray(first, dtype=np.float64) - scanner
 
 
 def _skewed(points: NDArray[np.float64], scanner: NDArray[np.float64],
@@ -633,19 +640,14 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
         if trajectory.is_file():
             raise GlassError(f"{s.name}: a mobile run has its motion in its trajectory; "
                              "the motion stress is for one frame")
-        first = (truth.regions[0].rect.center if truth.regions
-                 else scanner + np.array([1.0, 0.0, 0.0]))
-        pts = _skewed(pts, scanner, np.asarray(first, dtype=np.float64) - scanner)
+        pts = _skewed(pts, scanner, _facing(truth.regions, scanner))
         las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
     if stress == "operator" and scanner is not None:
         if trajectory.is_file():  # a mobile run: the sensor walks, the operator behind it
             sensor, facing = _walking(trajectory, np.asarray(las.gps_time, dtype=np.float64))
             pts, moved = _operator(pts, sensor, facing, rng)
         else:
-            first = (truth.regions[0].rect.center if truth.regions
-                     else scanner + np.array([1.0, 0.0, 0.0]))
-            facing = np.asarray(first, dtype=np.float64) - scanner
-            pts, moved = _operator(pts, scanner, facing, rng)
+            pts, moved = _operator(pts, scanner, _facing(truth.regions, scanner), rng)
         las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
     if stress == "no-intensity":
         las.intensity = np.zeros(n, dtype=np.uint16)

@@ -560,70 +560,56 @@ def _split_on_lost_strips(op: Opening, wall: Wall, proj: Projection,
     area-weighted median of its pieces, as :func:`_merge_split_panes` joins no larger).
     Such an opening is cut in each strip of lost data across it (see
     :data:`LOST_LINE_SHARE`) at least ``MIN_PANE_M`` from its edges: at the line of the
-    wall's separator grid in the strip where the wall has one, else in the strip's
+    wall's mullion grid in the strip where the wall has one, else in the strip's
     middle, where the unseen mullion is most likely to be. Only mullions are sought
-    so: a lost packet takes columns, and on the shared real street frames of a 32-ring
-    lidar, empty rows (between its rings) cut narrow openings into stacked pieces.
+    so (strips along ``z``, cut in ``u``): a lost packet takes columns, and on the
+    shared real street frames of a 32-ring lidar, empty rows (between its rings) cut
+    narrow openings into stacked pieces.
     """
-    boxes = [op.box]
-    for axis in (0,):  # lost packets are azimuth columns: strips across the wall's rows
-        out: list[tuple[float, float, float, float]] = []
-        for box in boxes:
-            lo, hi = (box[0], box[1]) if axis == 0 else (box[2], box[3])
-            o_lo, o_hi = (box[2], box[3]) if axis == 0 else (box[0], box[1])
-            n_panes = round((hi - lo) / typical[axis])
-            if (hi - lo <= MAX_MERGED_SHARE * typical[axis] or n_panes < 2
-                    or hi - lo < 2 * MIN_PANE_M):
-                out.append(box)
-                continue
-            px = pixel_size(op, axis)
-            xs = np.arange(lo + MIN_PANE_M, hi - MIN_PANE_M + 1e-9, max(0.5 * px, 0.01))
-            lost = np.array([_lost_line(wall, proj, empty, axis, float(x), o_lo, o_hi,
-                                        pixel_size(op, 1 - axis)) for x in xs], dtype=bool)
-            cuts = []
-            for run in np.split(np.flatnonzero(lost), np.flatnonzero(np.diff(
-                    np.flatnonzero(lost)) > 1) + 1):
-                if len(run) == 0:
-                    continue
-                a, b = float(xs[run[0]]), float(xs[run[-1]])
-                cut = 0.5 * (a + b)
-                grid = grids[axis]
-                if grid is not None:
-                    x0, step = grid
-                    line = x0 + step * np.round((cut - x0) / step)
-                    if a - 0.5 * px <= line <= b + 0.5 * px:
-                        cut = float(line)
-                cuts.append(cut)
-            # as many cuts as the opening is panes, each the strip nearest a pane's edge
-            # if the opening were that many typical panes
-            chosen = set()
-            for k in range(1, n_panes):
-                want = lo + k * (hi - lo) / n_panes
-                near = [c for c in cuts if abs(c - want) <= 0.5 * typical[axis]]
-                if near:
-                    chosen.add(min(near, key=lambda c: abs(c - want)))
-            edges = [lo, *sorted(chosen), hi]
-            for e0, e1 in itertools.pairwise(edges):
-                out.append((e0, e1, box[2], box[3]) if axis == 0 else (box[0], box[1], e0, e1))
-        boxes = out
-    if len(boxes) == 1:
+    u0, u1, z0, z1 = op.box
+    n_panes = round((u1 - u0) / typical[0])
+    if u1 - u0 <= MAX_MERGED_SHARE * typical[0] or n_panes < 2 or u1 - u0 < 2 * MIN_PANE_M:
         return [op]
-    return _parts_in_boxes(op, boxes, wall, proj)
+    px = pixel_size(op, 0)
+    xs = np.arange(u0 + MIN_PANE_M, u1 - MIN_PANE_M + 1e-9, max(0.5 * px, 0.01))
+    lost = np.flatnonzero([_lost_line(wall, proj, empty, float(x), z0, z1, pixel_size(op, 1))
+                           for x in xs])
+    cuts = []
+    for run in np.split(lost, np.flatnonzero(np.diff(lost) > 1) + 1):
+        if len(run) == 0:
+            continue
+        a, b = float(xs[run[0]]), float(xs[run[-1]])
+        cut = 0.5 * (a + b)
+        if grids[0] is not None:
+            x0, step = grids[0]
+            line = x0 + step * np.round((cut - x0) / step)
+            if a - 0.5 * px <= line <= b + 0.5 * px:
+                cut = float(line)
+        cuts.append(cut)
+    # as many cuts as the opening is panes, each the strip nearest a pane's edge if the
+    # opening were that many typical panes
+    chosen = set()
+    for k in range(1, n_panes):
+        want = u0 + k * (u1 - u0) / n_panes
+        near = [c for c in cuts if abs(c - want) <= 0.5 * typical[0]]
+        if near:
+            chosen.add(min(near, key=lambda c: abs(c - want)))
+    if not chosen:
+        return [op]
+    edges = [u0, *sorted(chosen), u1]
+    return _parts_in_boxes(op, [(e0, e1, z0, z1) for e0, e1 in itertools.pairwise(edges)],
+                           wall, proj)
 
 
-def _lost_line(wall: Wall, proj: Projection, empty: NDArray[np.bool_], axis: int,
-               line: float, o_lo: float, o_hi: float, px: float) -> bool:
-    """Whether the wall's line at ``line`` (u for ``axis`` 0, z for 1) from ``o_lo`` to
-    ``o_hi`` across it lies in lost data (see :data:`LOST_LINE_SHARE`)."""
-    n = int(np.clip(np.ceil(4 * (o_hi - o_lo) / max(px, 1e-3)), BOX_SAMPLES_MIN,
-                    BOX_SAMPLES_MAX))
-    across = o_lo + (np.arange(n) + 0.5) * ((o_hi - o_lo) / n)
+def _lost_line(wall: Wall, proj: Projection, empty: NDArray[np.bool_], u: float,
+               z0: float, z1: float, px: float) -> bool:
+    """Whether the wall's vertical line at ``u`` from ``z0`` to ``z1`` lies in lost data
+    (see :data:`LOST_LINE_SHARE`); ``px`` is a pixel's height on the wall."""
+    n = int(np.clip(np.ceil(4 * (z1 - z0) / max(px, 1e-3)), BOX_SAMPLES_MIN, BOX_SAMPLES_MAX))
+    across = z0 + (np.arange(n) + 0.5) * ((z1 - z0) / n)
     beyond = (np.arange(1, 4 * LOST_LINE_BEYOND_PX + 1) / 4) * px
-    shares = []
-    for other in (across, o_lo - beyond, o_hi + beyond):
-        at = np.full(len(other), line)
-        uu, zz = (at, other) if axis == 0 else (other, at)
-        shares.append(float(np.mean(empty[_sample_pixels(wall, proj, uu, zz)])))
+    shares = [float(np.mean(empty[_sample_pixels(wall, proj, np.full(len(zz), u), zz)]))
+              for zz in (across, z0 - beyond, z1 + beyond)]
     return shares[0] >= LOST_LINE_SHARE and min(shares[1], shares[2]) >= LOST_LINE_SHARE
 
 
