@@ -23,7 +23,12 @@ nothing is a false positive, listed with a reason: ``mirror`` or ``opening`` whe
 passes the tests against a mirror region or a regions.json opening (a detection on a
 mirror is a false positive for glass), ``duplicate`` when it passes them only against a
 glass region that an earlier (higher-scored) claim already took, else ``no_match``.
-Unmatched glass regions are false negatives.
+Unmatched glass regions are false negatives. A claim that would be ``no_match`` but
+passes the tests against an *unseen* glass region (``regions.json``'s ``unseen``: a
+window of the scene with too few points to cut) counts neither way, as the "don't care"
+regions of other benchmarks do: it is no truth to find, and a window found there is
+not false. Such claims are listed as ``unseen`` in ``scores.json`` and left out of the
+ranking of the AP.
 
 Kind accuracy: every detection of any kind (glass, mirror, opening) that passes the
 three tests at IoU 0.5 against some region (any kind, not one-to-one) is compared with
@@ -494,6 +499,7 @@ def match_detections(detections: Sequence[Detection], regions: Sequence[TruthReg
                      iou_threshold: float = PRIMARY_IOU,
                      max_angle_deg: float = MAX_ANGLE_DEG,
                      max_distance_m: float = MAX_DISTANCE_M,
+                     unseen: Sequence[TruthRegion] = (),
                      ) -> tuple[list[Match], list[FalsePositive], list[int]]:
     """One-to-one greedy matching of the glass claims by score (see module docstring).
 
@@ -504,6 +510,9 @@ def match_detections(detections: Sequence[Detection], regions: Sequence[TruthReg
     regions : sequence of TruthRegion
         All regions; only glass ones can be matched, mirrors and openings explain FPs.
     iou_threshold, max_angle_deg, max_distance_m : float
+    unseen : sequence of TruthRegion
+        Windows too thinly sampled to cut (:attr:`SceneTruth.unseen`); a claim that
+        matches no region but one of the glass ones is neither matched nor false.
 
     Returns
     -------
@@ -530,7 +539,9 @@ def match_detections(detections: Sequence[Detection], regions: Sequence[TruthReg
             r, p = max(ok, key=lambda rp: (rp[1].iou, -rp[0].id))
             reason = "duplicate" if r.is_glass else r.kind_class
             fps.append(FalsePositive(det.id, det.score, reason, r.id, r.kind, p.iou))
-        else:
+        elif not any(p.gated and p.iou >= iou_threshold for p in
+                     (_pair(det, u, max_angle_deg=max_angle_deg, max_distance_m=max_distance_m)
+                      for u in unseen if u.is_glass)):
             best = max((p.iou for _, p in pairs), default=0.0)
             fps.append(FalsePositive(det.id, det.score, "no_match", None, None, best))
     missed = sorted(r.id for r in regions if r.is_glass and r.id not in taken)
@@ -607,6 +618,8 @@ class ThresholdScore(_Rates):
     false_positives: list[FalsePositive]
     missed: list[int]
     ranking: list[tuple[float, bool]]  # (score, is_tp) per glass claim, by decreasing score
+    #: Ids of glass claims on unseen windows: neither true nor false positives.
+    unseen_claims: list[int] = field(default_factory=list)
 
     @property
     def tp(self) -> int:
@@ -631,7 +644,7 @@ class ThresholdScore(_Rates):
                 "recall": _r(self.recall), "f1": _r(self.f1), "ap": _r(self.ap),
                 "matches": [m.to_json() for m in self.matches],
                 "false_positives": [f.to_json() for f in self.false_positives],
-                "missed": list(self.missed)}
+                "missed": list(self.missed), "unseen": list(self.unseen_claims)}
 
 
 @dataclass(frozen=True)
@@ -755,11 +768,9 @@ def score_scene(truth: SceneTruth, detections: DetectionSet, /, *,
     for thr in iou_thresholds:
         matches, fps, missed = match_detections(dets, truth.regions, iou_threshold=thr,
                                                 max_angle_deg=max_angle_deg,
-                                                max_distance_m=max_distance_m)
-        tp_ids = {m.detection_id for m in matches}
-        ranking = [(d.score, d.id in tp_ids) for d in _by_score(d for d in dets
-                                                               if d.kind == "glass")]
-        per[float(thr)] = ThresholdScore(float(thr), matches, fps, missed, ranking)
+                                                max_distance_m=max_distance_m,
+                                                unseen=truth.unseen)
+        per[float(thr)] = _threshold_score(float(thr), dets, matches, fps, missed)
     kinds: list[KindCheck] = []
     for det in _by_score(dets):
         best: tuple[TruthRegion, _Pair] | None = None
@@ -776,12 +787,22 @@ def score_scene(truth: SceneTruth, detections: DetectionSet, /, *,
     anykind = [d if d.kind == "glass" else replace(d, kind="glass") for d in dets]
     lm, lf, lmiss = match_detections(anykind, truth.regions, iou_threshold=PRIMARY_IOU,
                                      max_angle_deg=max_angle_deg,
-                                     max_distance_m=max_distance_m)
-    l_ids = {m.detection_id for m in lm}
-    location = ThresholdScore(PRIMARY_IOU, lm, lf, lmiss,
-                              [(d.score, d.id in l_ids) for d in _by_score(anykind)])
+                                     max_distance_m=max_distance_m, unseen=truth.unseen)
+    location = _threshold_score(PRIMARY_IOU, anykind, lm, lf, lmiss)
     return SceneScore(scene=truth.scene, thresholds=per, points=points, kinds=kinds,
                       detections=list(dets), truth=truth, location=location)
+
+
+def _threshold_score(threshold: float, dets: Sequence[Detection], matches: list[Match],
+                     fps: list[FalsePositive], missed: list[int]) -> ThresholdScore:
+    """The score at one threshold; claims neither matched nor false (on unseen windows)
+    are left out of the AP's ranking."""
+    tp_ids = {m.detection_id for m in matches}
+    fp_ids = {f.detection_id for f in fps}
+    claims = _by_score(d for d in dets if d.kind == "glass")
+    ranking = [(d.score, d.id in tp_ids) for d in claims if d.id in tp_ids | fp_ids]
+    unseen = [d.id for d in claims if d.id not in tp_ids | fp_ids]
+    return ThresholdScore(threshold, matches, fps, missed, ranking, unseen)
 
 
 def _mean(values: Iterable[float | None]) -> float | None:
@@ -795,7 +816,7 @@ def aggregate_scores(scores: Sequence[SceneScore], /) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"micro": {"iou_0.5": {tp, fp, fn, precision, recall, f1, ap}, "iou_0.25": ...,
+        ``{"micro": {"iou_0.5": {tp, fp, fn, precision, recall, f1, ap, unseen}, "iou_0.25": ...,
         "points": {...}, "ap", "kind_accuracy", "n_scenes"}, "macro": {"iou_0.5":
         {precision, recall, f1, ap}, ..., "points": {precision, recall, f1}, "ap",
         "kind_accuracy", "n_scenes"}}``.
@@ -810,7 +831,8 @@ def aggregate_scores(scores: Sequence[SceneScore], /) -> dict[str, Any]:
         ranking = [sr for x in per for sr in x.ranking]
         ap = average_precision([s for s, _ in ranking], [t for _, t in ranking], tp + fn)
         micro[iou_key(thr)] = {"tp": tp, "fp": fp, "fn": fn, "precision": _r(p),
-                               "recall": _r(r), "f1": _r(f1), "ap": _r(ap)}
+                               "recall": _r(r), "f1": _r(f1), "ap": _r(ap),
+                               "unseen": sum(len(x.unseen_claims) for x in per)}
         macro[iou_key(thr)] = {k: _r(_mean(getattr(x, k) for x in per))
                                for k in ("precision", "recall", "f1", "ap")}
     pts = [s.points for s in scores if s.points is not None]

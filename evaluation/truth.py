@@ -7,7 +7,8 @@ PLY, ASC/XYZ/TXT or PCD, one file per region) and, optionally, ``regions.json``:
      "regions": [{"id": 1, "file": "region_001.las", "kind": "window",
                   "corners": [[x, y, z], ...4], "center": [...], "normal": [...],
                   "width_m": 1.2, "height_m": 1.5}, ...],
-     "openings": [{"id": 9, "kind": "opening", "corners": [...]}]}
+     "openings": [{"id": 9, "kind": "opening", "corners": [...]}],
+     "unseen": [{"id": 4, "kind": "window", "corners": [...]}]}
 
 Every key but ``file`` or ``corners`` (one of the two) is optional; ``kind`` defaults to
 ``window``. Without ``regions.json`` every cloud file of the folder is a ``window``
@@ -30,6 +31,13 @@ Kinds: ``window``, ``door``, ``curtain_wall_pane`` and ``glass`` are glass; ``mi
 regions are not glass (a detection there is a false positive, and their points are left
 out of the point-level truth); ``opening`` regions (open doorways, empty frames) are not
 glass and carry no points.
+
+``unseen`` lists windows that are in the scene but that nobody could cut: the scan holds
+too few of their points (the simulator lists a pane with fewer than 20 points so). They
+are no truth to find, and a glass claim on one is no false positive either: it counts
+neither way (``SceneTruth.unseen``; the matching's "don't care" regions). An unseen
+mirror stays no glass: a claim there is still a false positive. Each entry needs
+``corners``; ``kind`` defaults to ``window``.
 """
 
 from __future__ import annotations
@@ -270,6 +278,9 @@ class SceneTruth:
     regions: list[TruthRegion]
     n_scene_points: int
     truth_dir: Path | None = None
+    #: Windows of the scene with too few points to cut (``regions.json``'s ``unseen``):
+    #: neither truth to find nor false positives where claimed.
+    unseen: list[TruthRegion] = field(default_factory=list)
 
     @property
     def glass_regions(self) -> list[TruthRegion]:
@@ -459,7 +470,7 @@ def _load_regions_json(path: Path) -> dict[str, Any]:
     fmt = doc.get("format", REGIONS_FORMAT)
     if fmt != REGIONS_FORMAT:
         raise TruthError(f"{path}: format {fmt!r} is not {REGIONS_FORMAT!r}")
-    for key in ("regions", "openings"):
+    for key in ("regions", "openings", "unseen"):
         if not isinstance(doc.get(key, []), list):
             raise TruthError(f"{path}: {key!r} must be a list")
     return doc
@@ -545,8 +556,28 @@ def load_truth(truth_dir: str | Path, scene_points: ArrayLike, /, *,
     ids = [r.id for r in regions]
     if len(set(ids)) != len(ids):
         raise TruthError(f"{rj}: region ids are not unique: {sorted(ids)}")
+    unseen = [_unseen_region(e, rj, scanner=scanner) for e in doc.get("unseen", [])]
     name = scene or str(doc.get("scene") or default_scene or tdir.resolve().parent.name)
-    return SceneTruth(scene=name, regions=regions, n_scene_points=len(pts), truth_dir=tdir)
+    return SceneTruth(scene=name, regions=regions, n_scene_points=len(pts), truth_dir=tdir,
+                      unseen=unseen)
+
+
+def _unseen_region(entry: Any, where: Path, *, scanner: ArrayLike | None) -> TruthRegion:
+    """One ``unseen`` entry of ``regions.json``: a rectangle, no points."""
+    if not isinstance(entry, dict) or entry.get("corners") is None:
+        raise TruthError(f"{where}: an unseen region must be a JSON object with 'corners', "
+                         f"got {entry!r}")
+    kind = str(entry.get("kind", "window"))
+    if kind not in KIND_CLASS:
+        raise TruthError(f"{where}: unseen region {entry.get('id')}: unknown kind {kind!r}; "
+                         f"expected one of {', '.join(KIND_CLASS)}")
+    try:
+        rid = int(entry.get("id", 0))
+        rect = PlaneRect.from_corners(entry["corners"], normal=entry.get("normal"),
+                                      center=entry.get("center"), scanner=scanner)
+    except (TruthError, TypeError, ValueError) as exc:
+        raise TruthError(f"{where}: unseen region {entry.get('id')}: {exc}") from None
+    return TruthRegion(id=rid, kind=kind, rect=rect, point_index=np.zeros(0, dtype=np.int64))
 
 
 def _build_region(entry: Any, default_kind: str, tdir: Path, tree: cKDTree, *,

@@ -242,3 +242,77 @@ def test_micro_and_macro_totals(room):
     assert micro["precision"] == pytest.approx(0.75)
     assert total["macro"]["iou_0.5"]["precision"] == pytest.approx((1.0 + 0.5) / 2)
     assert total["macro"]["iou_0.5"]["recall"] == pytest.approx((1.0 + 0.5) / 2)
+
+
+# --------------------------------------------------------------------------- unseen windows
+
+#: A window of the scene that the truth lists as unseen (too few points to cut), on the
+#: wall at x = 4 beside the two truth windows; and an unseen mirror on the wall y = 3.
+UNSEEN_WINDOW = ([4.0, -2.2, 1.5], [-1.0, 0.0, 0.0], 0.8, 1.2)
+UNSEEN_MIRROR = ([-0.5, 3.0, 1.5], [0.0, -1.0, 0.0], 0.8, 0.8)
+
+
+@pytest.fixture(scope="module")
+def room_with_unseen(tmp_path_factory):
+    import json
+
+    from glasscore.evaluation.truth import load_truth
+
+    base = tmp_path_factory.mktemp("room_unseen")
+    _, pts = evalkit.write_scene(base / "room")
+    rj = base / "room" / "truth" / "regions.json"
+    doc = json.loads(rj.read_text(encoding="utf-8"))
+    doc["unseen"] = [
+        {"id": 10 + i, "kind": kind, "corners": evalkit.rect_corners(c, n, w, h).tolist(),
+         "normal": n, "n_points": 3}
+        for i, (kind, (c, n, w, h)) in enumerate((("window", UNSEEN_WINDOW),
+                                                 ("mirror", UNSEEN_MIRROR)))]
+    rj.write_text(json.dumps(doc), encoding="utf-8")
+    return base, pts, load_truth(base / "room" / "truth", pts, scanner=evalkit.SCANNER)
+
+
+def test_a_claim_on_an_unseen_window_counts_neither_way(room_with_unseen):
+    _, _, truth = room_with_unseen
+    assert [(u.id, u.kind) for u in truth.unseen] == [(10, "window"), (11, "mirror")]
+    assert len(truth.glass_regions) == 2  # unseen windows are no truth to find
+    c, n, w, h = UNSEEN_WINDOW
+    windows = [evalkit.window_entry(1, evalkit.truth_window(1), score=0.9),
+               evalkit.window_entry(2, evalkit.rect_corners(c, n, w, h), score=0.95),
+               # half of it off the unseen window: IoU 1/3, a false positive at 0.5 only
+               evalkit.window_entry(3, evalkit.rect_corners(np.add(c, [0, 0, 1.2 / 2]), n, w,
+                                                            h), score=0.8)]
+    s = _score(room_with_unseen, windows, name="unseen")
+    t = s.thresholds[0.5]
+    assert (t.tp, t.fp, t.fn) == (1, 1, 1)
+    assert t.unseen_claims == [2]
+    assert [f.detection_id for f in t.false_positives] == [3]
+    assert [tp for _, tp in t.ranking] == [True, False]  # claim 2 is left out of the AP
+    assert t.ap == pytest.approx(0.5)
+    q = s.thresholds[0.25]
+    assert (q.tp, q.fp, q.unseen_claims) == (1, 0, [2, 3])
+    assert s.to_json()["iou_0.5"]["unseen"] == [2]
+    total = aggregate_scores([s])["micro"]["iou_0.5"]
+    assert (total["fp"], total["unseen"]) == (1, 1)
+
+
+def test_a_claim_on_an_unseen_mirror_is_still_false(room_with_unseen):
+    c, n, w, h = UNSEEN_MIRROR
+    s = _score(room_with_unseen, [evalkit.window_entry(1, evalkit.rect_corners(c, n, w, h),
+                                                       score=0.9)], name="unseen_mirror")
+    t = s.thresholds[0.5]
+    assert (t.tp, t.fp, t.unseen_claims) == (0, 1, [])
+    assert t.false_positives[0].reason == "no_match"
+
+
+def test_an_unseen_entry_without_corners_is_refused(tmp_path):
+    import json
+
+    from glasscore.evaluation.truth import TruthError, load_truth
+
+    _, pts = evalkit.write_scene(tmp_path / "room")
+    rj = tmp_path / "room" / "truth" / "regions.json"
+    doc = json.loads(rj.read_text(encoding="utf-8"))
+    doc["unseen"] = [{"id": 10, "kind": "window"}]
+    rj.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(TruthError, match="unseen region must be a JSON object with 'corners'"):
+        load_truth(tmp_path / "room" / "truth", pts)
