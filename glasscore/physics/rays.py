@@ -55,6 +55,20 @@ GRAZING_COS = float(np.cos(np.radians(70.0)))
 #: are mostly a mixed pixel at a frame's edge, and count as two points.
 NEAR_NORMAL_DEG = 20.0
 NEAR_NORMAL_COS = float(np.cos(np.radians(NEAR_NORMAL_DEG)))
+#: A bin near normal incidence whose returns all lie on its wall's plane and are all
+#: dimmer than this share of the scan's typical surface is a pane's own return with no
+#: echo behind it, where the bins of rays that went through around it say the plane is
+#: glass (:func:`dim_panes`). Measured on a real glass wall, pane returns have a median
+#: of 17-29 on the 0-255 scale where the walls near the sensor saturate at 255
+#: (``real-glass-returns``): about a tenth; twice that keeps most of them and stays far
+#: below a painted wall.
+DIM_PANE_RATIO = 0.2
+#: ... where at least this share of the bins of the run of through and such dim bins it
+#: lies in went through (a pane seen head-on: its middle returns, its edges at wider
+#: incidence let the rays through; a simulated hall's curtain wall 7 m away had 16-35 %
+#: of such a run through), and one of them holds a point behind the plane: a ray is
+#: known to have passed there. A dark surface on a wall has nothing behind it.
+DIM_PANE_THROUGH_SHARE = 0.15
 #: The longest run of empty bins (along a row or a column of the scan's own raster)
 #: that :func:`lost_returns` reads from its ends: one lost pulse, or up to three
 #: scan lines of lost packets side by side. A window or a passage is wider than three
@@ -335,11 +349,62 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
         through = on_wall & (((n_all > 0) & (passed > params.through_fraction * rays)) | empty)
         front = on_wall & (n_all > 0) & (n_front > 0.5 * n_all) & ~through
         on_px = on_wall & (n_all > 0) & ~through & ~front
+    if dim_on is not None and intensity is not None and dim_below is not None:
+        panes = dim_panes(proj, cls, intensity, DIM_PANE_RATIO / DIM_RETURN_RATIO * dim_below,
+                          through, on_px, n_behind, near_normal, pix_wall)
+        through = through | panes
+        on_px = on_px & ~panes
     through = through & ~lost_returns(through, n_all, pix_wall, covered, proj.height,
                                       proj.width)
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
                    front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on,
                    near_normal=near_normal)
+
+
+def dim_panes(proj: Projection, point_cls: NDArray[np.int8], intensity: NDArray[np.floating],
+              dim_below: float, through: NDArray[np.bool_], on_px: NDArray[np.bool_],
+              n_behind: NDArray[np.int32], near_normal: NDArray[np.bool_],
+              pix_wall: NDArray[np.int16], /) -> NDArray[np.bool_]:
+    """On-wall bins (H * W,) that are a pane returning head-on: to be read as through.
+
+    Near normal incidence glass returns from the pane itself: 96 % of the rays at 0-5
+    degrees on a real glass wall, dimly (``DIM_PANE_RATIO``). Where a dual-return sensor
+    also records an echo behind it, the bin is through already (:func:`classify`);
+    where it does not (a quarter of the rays there; more where what is behind the pane,
+    or what it mirrors, is too far to return), the bin held only the pane's return and
+    stood as wall, and a pane right in front of the sensor was a wall with a ring of
+    openings around it. A bin within ``NEAR_NORMAL_DEG`` of its wall's normal whose
+    points all lie on the plane, dimmer than ``dim_below``, is such a pane where the run
+    of through and such bins around it (4-connected, on the same wall) holds
+    ``DIM_PANE_THROUGH_SHARE`` through bins and one with a point behind the plane."""
+    npx = proj.height * proj.width
+    out = np.zeros(npx, dtype=bool)
+    candidates = on_px & near_normal
+    if not candidates.any():
+        return out
+    picked = []  # the bins of the dim points on the plane in candidate bins
+    for start in range(0, len(point_cls), CHUNK):
+        stop = min(start + CHUNK, len(point_cls))
+        pix = proj.pixel[start:stop]
+        sel = (point_cls[start:stop] == ON) & (np.asarray(intensity[start:stop]) < dim_below)
+        sel[sel] = candidates[pix[sel]]
+        picked.append(pix[sel])
+    n_dim = np.bincount(np.concatenate(picked), minlength=npx)
+    dim = candidates & (n_dim >= proj.count.reshape(-1))
+    if not dim.any():
+        return out
+    for k in np.unique(pix_wall[dim]):
+        on_wall = pix_wall == k
+        run = ((through | dim) & on_wall).reshape(proj.height, proj.width).astype(np.uint8)
+        n_lab, labels = cv2.connectedComponents(run, connectivity=4)
+        flat = labels.reshape(-1)
+        size = np.bincount(flat, minlength=n_lab)
+        n_through = np.bincount(flat[through & on_wall], minlength=n_lab)
+        n_passed = np.bincount(flat[through & on_wall & (n_behind > 0)], minlength=n_lab)
+        glass = (n_through >= DIM_PANE_THROUGH_SHARE * size) & (n_passed > 0)
+        glass[0] = False
+        out |= dim & glass[flat]
+    return out
 
 
 def _nearest_known(known: NDArray[np.bool_], /) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
