@@ -912,7 +912,8 @@ def load_suite_stresses(path: str | Path, /) -> list[str]:
 
 
 def _stress_is_current(src: Path, dst: Path, stress: str, seed: int) -> bool:
-    """``dst`` holds ``src`` under ``stress`` with ``seed``, made after ``src``'s scan."""
+    """``dst`` holds ``src`` under ``stress`` with ``seed``, made after ``src``'s scan
+    under the current rule of the stressed truth (``stress.TRUTH_RULE``)."""
     try:
         doc = json.loads((dst / "scene.json").read_text(encoding="utf-8"))
         made = scene_scan_path(dst).stat().st_mtime
@@ -920,8 +921,11 @@ def _stress_is_current(src: Path, dst: Path, stress: str, seed: int) -> bool:
     except (OSError, ValueError, SuiteError):
         return False
     info = doc.get("stress") if isinstance(doc, dict) else None
+    from glasscore.evaluation.simulate.stress import TRUTH_RULE
+
     return (isinstance(info, dict) and info.get("name") == stress
-            and info.get("seed") == seed and made >= source)
+            and info.get("seed") == seed and info.get("truth", 1) == TRUTH_RULE
+            and made >= source)
 
 
 def stressed_scenes(scene_dirs: Sequence[Path], stress: str, root: str | Path, /, *,

@@ -29,10 +29,11 @@ come from real scans:
   returns, end on the operator, 0.4-1.5 m along their own ray: a body is opaque, so
   what lay beyond them is hidden. A window of which the operator hides at least half
   of the points is out of view of this scan (no scan of it could find it at IoU 0.5)
-  and leaves the stressed truth; ``scene.json`` lists it under ``stress``. On a mobile
-  run (a scene with its ``.trajectory.csv``) the sensor's position and the way it walks
-  come from the trajectory at each point's GPS time, and the operator walks behind it;
-  no window leaves the truth there (the run sees each from other places too).
+  and is unseen in the stressed truth (see below); ``scene.json`` lists it under
+  ``stress``. On a mobile run (a scene with its ``.trajectory.csv``) the sensor's
+  position and the way it walks come from the trajectory at each point's GPS time, and
+  the operator walks behind it; no window is out of view there (the run sees each from
+  other places too).
 - **Thinning** (``thin-2cm``, ``thin-5cm``, ``thin-10cm``): one point per voxel (the
   first in the file's order), as exports and merged clouds are thinned: the real street
   facades measured had about 5 cm spacing.
@@ -76,8 +77,8 @@ come from real scans:
   station that took it meets an obstacle first moves onto the obstacle, at the distance
   the ray enters it (a crown: where the ray meets a leaf), so the facade gets the
   obstacle's shadow and the obstacle is in the cloud; its moved returns are direct
-  returns of no region. A window leaves the stressed truth (no scan could find it), as
-  the operator's hidden windows do, when at least half of the area in which the survey
+  returns of no region. A window is out of view (no scan could find it), as the
+  operator's hidden windows are, when at least half of the area in which the survey
   had its returns (all stations together, in 0.2 m cells of its rectangle) holds none
   after the stress, or at least half of its area is hidden from every station at once;
   ``scene.json``'s ``stress`` lists them, both shares per window and the obstacles. The
@@ -97,7 +98,14 @@ a layout with such surfaces (``storefront``); ``azimuth-offsets`` needs a frame 
 The truth: each region's cut cloud keeps only its points that remain (a region left
 with fewer than 3 points keeps its rectangle alone, which the scoring uses anyway);
 ``points.npz`` keeps the kinds of the points that remain, and an operator's point is a
-direct return of no region.
+direct return of no region. A window out of view of the stressed scan (the operator's
+and the obstacles' hidden windows above, and under any stress that loses returns, a
+window that lost at least half of the area where the scan had its returns, in cells of
+``SEEN_CELL_M``) goes to the truth's ``unseen`` list: no scan of it could find it at IoU
+0.5, and one that is found all the same is no false positive either, so it counts
+neither way (:mod:`glasscore.evaluation.matching`). ``scene.json``'s ``stress`` records
+the rule as ``truth`` (:data:`TRUTH_RULE`); a cached copy made under another rule is
+made again.
 """
 
 from __future__ import annotations
@@ -162,6 +170,10 @@ OPERATOR_SECTOR_DEG = 120.0
 OPERATOR_ELEVATION_DEG = (-48.0, 43.0)
 OPERATOR_RANGE_M = (0.4, 1.5)
 OPERATOR_SHARE = 0.20
+#: How the stressed truth is made, recorded in ``scene.json``: 2 = the windows out of
+#: view of the stressed scan are listed unseen (1: they were left out of the truth, so
+#: that a window found all the same was a false positive).
+TRUTH_RULE = 2
 #: A truth window of which the operator hides this share of the points is out of view.
 OPERATOR_HIDES = 0.5
 #: Motion during one turn: the sensor's speed (m/s) and its turn's period (s, 10 Hz).
@@ -372,7 +384,7 @@ def _resimulated(s: Path, d: Path, stress: str, seed: int) -> Path:
     out = json.loads((d / "scene.json").read_text(encoding="utf-8"))
     out["stress"] = {"name": stress, "description": STRESSES[stress].description,
                      "seed": seed, "points_kept": int(out["simulation"]["n_points"]),
-                     "operator_points": 0, "hidden_regions": []}
+                     "operator_points": 0, "hidden_regions": [], "truth": TRUTH_RULE}
     (d / "scene.json").write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
     return d
 
@@ -428,6 +440,9 @@ def _station_of(s: Path, doc: dict[str, object], n: int,
 #: Cells of a window's rectangle (metres) over which :func:`_seen_area_lost` counts where
 #: it had returns: about the scanner-free method's grid on a 5 cm export.
 SEEN_CELL_M = 0.2
+#: A window that lost this share of that area is out of view of the stressed scan (the
+#: obstacles' rule, ``occlusion.HIDDEN_SHARE``, for every stress that loses returns).
+OUT_OF_VIEW_SHARE = 0.5
 
 
 def _seen_area_lost(points: NDArray[np.float64], index: NDArray[np.int64],
@@ -666,23 +681,32 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     if kept.is_file():
         shutil.copy2(kept, d / "truth" / kept.name)
     # one station's hidden windows; a mobile run sees each from other places as well
-    if hidden is None:
-        hidden = [] if trajectory.is_file() or stress != "operator" else sorted(
+    if hidden is None and stress == "operator":
+        hidden = [] if trajectory.is_file() else sorted(
             r.id for r in truth.regions
             if len(r.point_index) and np.mean(moved[r.point_index]) >= OPERATOR_HIDES)
+    if hidden is None:
+        # returns lost: the windows that lost half of the area where the scan had returns
+        hidden = sorted(r.id for r in truth.regions if r.is_glass and not keep.all()
+                        and _seen_area_lost(pts, r.point_index, ~keep,
+                                            np.asarray(r.rect.corners)) >= OUT_OF_VIEW_SHARE)
     if (s / "scene.json").is_file():
         doc = json.loads((s / "scene.json").read_text(encoding="utf-8"))
         doc["stress"] = {"name": stress, "description": STRESSES[stress].description,
                          "seed": seed, "points_kept": int(keep.sum()),
                          "operator_points": int(moved.sum()) if stress == "operator" else 0,
-                         "hidden_regions": [int(i) for i in hidden], **extra}
+                         "hidden_regions": [int(i) for i in hidden],
+                         "truth": TRUTH_RULE, **extra}
         (d / "scene.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     # the truth, on the points that remain
     regions = json.loads((s / "truth" / "regions.json").read_text(encoding="utf-8"))
     by_id = {r.id: r for r in truth.regions}
     if hidden:
-        regions["regions"] = [e for e in regions.get("regions", [])
-                              if int(e["id"]) not in set(hidden)]
+        out_of_view = [e for e in regions.get("regions", []) if int(e["id"]) in set(hidden)]
+        regions["regions"] = [e for e in regions.get("regions", []) if e not in out_of_view]
+        regions["unseen"] = [*regions.get("unseen", []),
+                             *({k: v for k, v in e.items() if k != "file"}
+                               for e in out_of_view)]
     for entry in regions.get("regions", []):
         region = by_id.get(int(entry["id"]))
         if region is None or not entry.get("file"):

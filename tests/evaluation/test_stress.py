@@ -39,10 +39,16 @@ def test_a_stressed_scene_loads_with_its_truth(scene: Path, tmp_path: Path, name
     before, after = load_scene(scene), load_scene(out)
     hidden = json.loads((out / "scene.json").read_text(encoding="utf-8"))["stress"][
         "hidden_regions"]
-    if name != "operator":
+    if name in ("motion", "no-intensity", "no-returns"):  # nothing lost
         assert hidden == []
     assert [r.id for r in after.truth.regions] == [
         r.id for r in before.truth.regions if r.id not in hidden]
+    # a window out of view counts neither way: unseen, its rectangle kept
+    by_id = {r.id: r for r in before.truth.regions}
+    unseen = {u.id: u for u in after.truth.unseen}
+    assert set(hidden) <= set(unseen)
+    for rid in hidden:
+        assert np.allclose(unseen[rid].rect.corners, by_id[rid].rect.corners)
     n0, n1 = len(before.scan.points), len(after.scan.points)
     kind = load_point_truth(out)["kind"]
     assert kind.shape == (n1,)
@@ -439,7 +445,7 @@ def test_the_obstacle_returns_lie_on_the_obstacles(occluded: Path, survey: Path)
     assert len(np.unique(keys, axis=0)) == len(p)
 
 
-def test_windows_leave_the_truth_only_when_out_of_view(survey: Path,
+def test_windows_are_unseen_only_when_out_of_view(survey: Path,
                                                         occluded: Path):
     info = json.loads((occluded / "scene.json").read_text(encoding="utf-8"))["stress"]
     area = {int(k): v for k, v in info["hidden_share"].items()}
@@ -466,6 +472,8 @@ def test_windows_leave_the_truth_only_when_out_of_view(survey: Path,
     before, after = load_scene(survey), load_scene(occluded)
     assert [r.id for r in after.truth.regions] == [
         r.id for r in before.truth.regions if r.id not in info["hidden_regions"]]
+    assert info["hidden_regions"]
+    assert set(info["hidden_regions"]) <= {u.id for u in after.truth.unseen}
     assert max(lost.values()) > 0  # some window is in a shadow
 
 
@@ -534,3 +542,30 @@ def test_a_car_shadows_the_wall_behind_it():
                     np.random.default_rng(1))
     expect = np.exp(-LEAF_PROJECTION_G * LEAF_AREA_DENSITY * 4.0)
     assert np.mean(by < 0) == pytest.approx(expect, abs=0.01)
+
+
+def test_a_window_that_lost_half_its_seen_area_is_unseen(scene: Path, tmp_path: Path):
+    """Under a stress that loses returns, a window that lost at least half of the area
+    where the scan had its returns (0.2 m cells) is out of view: unseen in the stressed
+    truth, where a detection of it counts neither way."""
+    out = stress_scene(scene, tmp_path / "packets", "packets-15", seed=4)
+    info = json.loads((out / "scene.json").read_text(encoding="utf-8"))["stress"]
+    assert info["truth"] == 2
+    before, after = load_scene(scene), load_scene(out)
+    kept = np.isin(np.arange(len(before.scan.points)), _kept_rows(scene, out))
+    p0 = before.scan.points
+    expected = []
+    for r in before.truth.glass_regions:
+        c = np.asarray(r.rect.corners)
+        eu, ev = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0]), (c[3] - c[0]) / np.linalg.norm(
+            c[3] - c[0])
+        cell = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
+                for q in p0[r.point_index]}
+        left = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
+                for q in p0[r.point_index[kept[r.point_index]]]}
+        if cell and 1 - len(left) / len(cell) >= 0.5:
+            expected.append(r.id)
+    assert info["hidden_regions"] == expected
+    assert expected  # this seed's packets hide one of the office's windows
+    assert {u.id for u in after.truth.unseen} >= set(expected)
+    assert not set(expected) & {r.id for r in after.truth.regions}
