@@ -487,7 +487,8 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     the gap is at most ``bridge_m`` and is mostly occluded; a gap showing the wall itself
     (a mullion, a transom) keeps them apart. With ``empty`` (H * W, the bins without a
     return), an opening wider than a pane is then cut where a strip of lost data crosses
-    it (:func:`_split_on_lost_strips`).
+    it (:func:`_split_on_lost_strips`). An opening that spans two panes stacked
+    elsewhere on the wall is cut at the transom between them (:func:`_split_at_transoms`).
     """
     ops = list(parts)
     # Panes of a curtain wall are alike: where a wall has a grid of them, two pieces that
@@ -531,6 +532,9 @@ def _merge_split_panes(parts: list[Opening], wall: Wall, proj: Projection,
     if empty is not None and typical is not None:
         ops = [part for op in ops
                for part in _split_on_lost_strips(op, wall, proj, grids, typical, empty)]
+    transoms = _transom_lines(ops, wall, proj, cls_img)
+    if transoms:
+        ops = [part for op in ops for part in _split_at_transoms(op, transoms, wall, proj)]
     return _completed_to_grid(ops, wall, proj, cls_img, grids, params=params)
 
 
@@ -598,6 +602,67 @@ def _split_on_lost_strips(op: Opening, wall: Wall, proj: Projection,
         return [op]
     edges = [u0, *sorted(chosen), u1]
     return _parts_in_boxes(op, [(e0, e1, z0, z1) for e0, e1 in itertools.pairwise(edges)],
+                           wall, proj)
+
+
+#: A transom is a line of wall parting two stacked pieces of the same column with a gap
+#: of at most 0.3 m (as :func:`_separator_grid` finds them), seen between at least this
+#: many such pairs along the wall ...
+TRANSOM_MIN_PAIRS = 2
+#: ... and an opening is two panes stacked where its bottom and top lie within this of
+#: the lower piece's bottom and the upper piece's top of one of those pairs.
+TRANSOM_MATCH_M = 0.25
+
+
+def _transom_lines(ops: list[Opening], wall: Wall, proj: Projection,
+                   cls_img: NDArray[np.int8]) -> list[tuple[float, list[tuple[float, float]]]]:
+    """The transoms seen on a wall: per line (``z``), the bottom and top of each pair of
+    stacked pieces it parts (see :data:`TRANSOM_MIN_PAIRS`)."""
+    seps: list[tuple[float, float, float]] = []
+    for i, pa in enumerate(ops):
+        for pb in ops[i + 1:]:
+            a, b = pa.box, pb.box
+            if min(a[1], b[1]) - max(a[0], b[0]) < 0.5 * min(a[1] - a[0], b[1] - b[0]):
+                continue
+            first, second, gap, g = _gap_box(a, b, 1, pad=0.02)
+            if not -0.05 <= gap <= 0.3:
+                continue
+            _, on_wall = box_classes(wall, proj, cls_img, g)
+            if on_wall > 0.2:
+                seps.append((0.5 * (first[3] + second[2]), first[2], second[3]))
+    if not seps:
+        return []
+    seps.sort()
+    zs = np.array([q[0] for q in seps])
+    lines = []
+    for group in np.split(np.arange(len(zs)), np.flatnonzero(np.diff(zs) > GRID_LINE_GAP_M) + 1):
+        if len(group) >= TRANSOM_MIN_PAIRS:
+            lines.append((float(np.mean(zs[group])), [(seps[k][1], seps[k][2]) for k in group]))
+    return lines
+
+
+def _split_at_transoms(op: Opening, lines: list[tuple[float, list[tuple[float, float]]]],
+                       wall: Wall, proj: Projection) -> list[Opening]:
+    """``op`` cut at each transom line across it where it spans what a pair of stacked
+    pieces parted at that line spans elsewhere on the wall; ``[op]`` otherwise.
+
+    A ring lidar's rings lie 0.2-0.3 m apart on a curtain wall 7-10 m away, so a
+    transom a few centimetres high between two rings returns nothing, and two panes
+    stacked in a column read as one opening: the ring64 suite's halls had eight such
+    pairs of panes merged (each two misses and a false window). Where a ring did hit the
+    same transom in other columns, the pieces there are parted at its line; an opening
+    that reaches from the lower piece's bottom to the upper piece's top of such a pair
+    (within ``TRANSOM_MATCH_M``) is the same two panes, and is cut at the line. Each
+    piece is at least twice ``MIN_PANE_M`` high."""
+    u0, u1, z0, z1 = op.box
+    cuts = [z for z, pairs in lines
+            if z0 + 2 * MIN_PANE_M < z < z1 - 2 * MIN_PANE_M
+            and any(abs(z0 - b) <= TRANSOM_MATCH_M and abs(z1 - t) <= TRANSOM_MATCH_M
+                    for b, t in pairs)]
+    if not cuts:
+        return [op]
+    edges = [z0, *sorted(cuts), z1]
+    return _parts_in_boxes(op, [(u0, u1, e0, e1) for e0, e1 in itertools.pairwise(edges)],
                            wall, proj)
 
 

@@ -1,0 +1,63 @@
+"""Transoms between a ring lidar's rings (`openings._split_at_transoms`): two panes
+stacked in a curtain wall's column stay two windows where the wall shows the transom
+between them in other columns."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import laspy
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def hall(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ring64 suite's hall_ring_s1: a curtain wall of three rows of panes 7 m in
+    front of a 64-ring lidar, whose rings lie about 0.25 m apart on it; the lower
+    transom is 8 cm high."""
+    from glasscore.evaluation.simulate import build_scene, write_scene_folder
+
+    d = tmp_path_factory.mktemp("transoms") / "hall"
+    write_scene_folder(build_scene("hall", seed=1), d, pattern="ring64", step_deg=0.6,
+                       physics="real-glass-64", seed=1)
+    return d
+
+
+def test_stacked_panes_stay_two_windows(hall: Path):
+    from glasscore.evaluation.matching import rect_iou
+    from glasscore.evaluation.truth import load_truth, scene_tree
+    from glasscore.io import read_sidecar_scanner
+    from glasscore.pipeline import detect
+
+    scan = next(hall.glob("*.la[sz]"))
+    scanner = read_sidecar_scanner(scan)
+    las = laspy.read(scan)
+    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
+    truth = load_truth(hall / "truth", pts, scanner=scanner, scene="hall",
+                       tree=scene_tree(pts))
+    result = detect(pts, scanner=scanner, intensity=np.asarray(las.intensity) / 65535.0,
+                    return_number=np.asarray(las.return_number))
+    panes = [r for r in truth.glass_regions if r.kind == "curtain_wall_pane"]
+    # pairs of panes one above the other in the same column
+    stacked = [(a, b) for a in panes for b in panes
+               if a.rect.center[2] < b.rect.center[2]
+               and np.linalg.norm((a.rect.center - b.rect.center)[:2]) < 0.1
+               and b.rect.center[2] - a.rect.center[2] < 1.2 * a.rect.height_m]
+    assert len(stacked) >= 20
+    spanning = [(a.id, b.id, w.id) for a, b in stacked for w in result.windows
+                if rect_iou(w.corners, a.rect) > 0.25 and rect_iou(w.corners, b.rect) > 0.25]
+    # before the cut at transoms, four windows each covered two stacked panes
+    assert spanning == [], f"windows spanning two stacked panes (lower, upper, window): {spanning}"
+
+
+def test_an_opening_unlike_the_stacked_pairs_is_not_cut():
+    from glasscore.physics.openings import Opening, _split_at_transoms
+
+    op = Opening(wall=0, rect=None, box=(0.0, 1.0, 0.0, 4.0),  # type: ignore[arg-type]
+                 pixels=np.zeros(0, dtype=np.int64), bbox_px=(0, 0, 0, 0), fill=1.0,
+                 score=1.0, kind="glass", evidence={})
+    # the pair parted at z = 2 reached from 0 to 3: the opening's top is 1 m higher
+    assert _split_at_transoms(op, [(2.0, [(0.0, 3.0)])], None, None) == [op]  # type: ignore[arg-type]
+    # a line within two MIN_PANE_M of the opening's bottom is no transom across it
+    assert _split_at_transoms(op, [(0.3, [(0.0, 4.0)])], None, None) == [op]  # type: ignore[arg-type]
