@@ -609,6 +609,10 @@ def _split_on_lost_strips(op: Opening, wall: Wall, proj: Projection,
 #: of at most 0.3 m (as :func:`_separator_grid` finds them), seen between at least this
 #: many such pairs along the wall ...
 TRANSOM_MIN_PAIRS = 2
+#: ... where each of the two pieces is at least this share of the pair's height: two
+#: panes, not a pane and a sliver (a ring's gap or an occluder's shadow across one pane
+#: leaves a piece a quarter of its height or less) ...
+TRANSOM_MIN_PIECE_SHARE = 0.3
 #: ... and an opening is two panes stacked where its bottom and top lie within this of
 #: the lower piece's bottom and the upper piece's top of one of those pairs.
 TRANSOM_MATCH_M = 0.25
@@ -626,6 +630,9 @@ def _transom_lines(ops: list[Opening], wall: Wall, proj: Projection,
                 continue
             first, second, gap, g = _gap_box(a, b, 1, pad=0.02)
             if not -0.05 <= gap <= 0.3:
+                continue
+            span = second[3] - first[2]
+            if min(first[3] - first[2], second[3] - second[2]) < TRANSOM_MIN_PIECE_SHARE * span:
                 continue
             _, on_wall = box_classes(wall, proj, cls_img, g)
             if on_wall > 0.2:

@@ -61,3 +61,19 @@ def test_an_opening_unlike_the_stacked_pairs_is_not_cut():
     assert _split_at_transoms(op, [(2.0, [(0.0, 3.0)])], None, None) == [op]  # type: ignore[arg-type]
     # a line within two MIN_PANE_M of the opening's bottom is no transom across it
     assert _split_at_transoms(op, [(0.3, [(0.0, 4.0)])], None, None) == [op]  # type: ignore[arg-type]
+
+
+def test_a_sliver_of_a_pane_marks_no_transom():
+    """A ring's gap or an occluder's shadow across one pane parts a sliver from it: that
+    pair of pieces is no two panes, and its line cuts nothing."""
+    from glasscore.physics.openings import Opening, _transom_lines
+
+    def piece(u0: float, z0: float, z1: float) -> Opening:
+        return Opening(wall=0, rect=None, box=(u0, u0 + 1.0, z0, z1),  # type: ignore[arg-type]
+                       pixels=np.zeros(0, dtype=np.int64), bbox_px=(0, 0, 0, 0), fill=1.0,
+                       score=1.0, kind="glass", evidence={})
+
+    # two columns, each a 2.5 m pane and a 0.4 m sliver above a 0.1 m gap
+    ops = [piece(0.0, 0.0, 2.5), piece(0.0, 2.6, 3.0), piece(2.0, 0.0, 2.5),
+           piece(2.0, 2.6, 3.0)]
+    assert _transom_lines(ops, None, None, None) == []  # type: ignore[arg-type]
