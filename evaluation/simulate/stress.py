@@ -704,9 +704,12 @@ def stress_scene(src: str | Path, dst: str | Path, stress: str, /, *, seed: int 
     if hidden:
         out_of_view = [e for e in regions.get("regions", []) if int(e["id"]) in set(hidden)]
         regions["regions"] = [e for e in regions.get("regions", []) if e not in out_of_view]
-        regions["unseen"] = [*regions.get("unseen", []),
-                             *({k: v for k, v in e.items() if k != "file"}
-                               for e in out_of_view)]
+        # an unseen window is its rectangle (a hand-cut region may have had its points
+        # only: it keeps the rectangle they gave it)
+        regions["unseen"] = [*regions.get("unseen", []), *(
+            {"corners": np.asarray(by_id[int(e["id"])].rect.corners).tolist(),
+             "normal": np.asarray(by_id[int(e["id"])].rect.normal).tolist(),
+             **{k: v for k, v in e.items() if k != "file"}} for e in out_of_view)]
     for entry in regions.get("regions", []):
         region = by_id.get(int(entry["id"]))
         if region is None or not entry.get("file"):

@@ -569,3 +569,28 @@ def test_a_window_that_lost_half_its_seen_area_is_unseen(scene: Path, tmp_path: 
     assert expected  # this seed's packets hide one of the office's windows
     assert {u.id for u in after.truth.unseen} >= set(expected)
     assert not set(expected) & {r.id for r in after.truth.regions}
+
+
+def test_a_hand_cut_window_out_of_view_keeps_the_rectangle_its_points_gave(
+        scene: Path, tmp_path: Path):
+    """A hand-cut region may have no corners in regions.json (its rectangle comes from
+    its points): out of view, its unseen entry gets that rectangle."""
+    import shutil
+
+    cut = tmp_path / "hand_cut"
+    shutil.copytree(scene, cut)
+    rj = cut / "truth" / "regions.json"
+    doc = json.loads(rj.read_text(encoding="utf-8"))
+    for e in doc["regions"]:
+        for key in ("corners", "center", "normal", "width_m", "height_m"):
+            e.pop(key, None)
+    rj.write_text(json.dumps(doc), encoding="utf-8")
+    before = load_scene(cut)
+    out = stress_scene(cut, tmp_path / "packets", "packets-15", seed=4)
+    hidden = json.loads((out / "scene.json").read_text(encoding="utf-8"))["stress"][
+        "hidden_regions"]
+    assert hidden
+    unseen = {u.id: u for u in load_scene(out).truth.unseen}
+    for rid in hidden:
+        r = next(r for r in before.truth.regions if r.id == rid)
+        assert np.allclose(unseen[rid].rect.corners, r.rect.corners)
