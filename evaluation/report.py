@@ -323,8 +323,9 @@ def markdown_table(doc: Mapping[str, Any], /) -> str:
         lines += ["", "False positives on mirrors / openings (IoU 0.5):", *fps]
     n_unseen = doc["total"]["micro"].get(iou_key(PRIMARY_IOU), {}).get("unseen")
     if n_unseen:
-        lines += ["", f"Glass claims on unseen windows (in the scene, too few points to cut; "
-                  f"counted neither way) at IoU 0.5: {n_unseen}."]
+        lines += ["", "Glass claims on unseen windows (in the scene, with too few points to "
+                  "cut or out of view of a stressed scan; counted neither way) at IoU 0.5: "
+                  f"{n_unseen}."]
     ag = doc["total"]["micro"].get("as_glass")
     if ag is not None:
         lines += ["", f"Reported as glass (a glass claim on the region at IoU {ag['iou']:g}; "
