@@ -14,7 +14,7 @@ keeps them apart. A plane whose "opening" covers most of it is reported as no wa
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
 import cv2
@@ -27,6 +27,9 @@ from glasscore.params import OpeningsParams
 from glasscore.physics.rays import Classes
 from glasscore.physics.walls import Wall
 from glasscore.projection import Projection, angles_deg
+
+#: An opening's box in its wall's coordinates: u0, u1, z0, z1.
+Box = tuple[float, float, float, float]
 
 GIANT_OPENING_SHARE = 0.4
 #: ... or most of the bins in which the plane shows at all (on it or through it):
@@ -388,24 +391,38 @@ def _separator_grid(parts: list[Opening], wall: Wall, proj: Projection,
     ``(first position, spacing)`` per axis, or None.
     """
     grids: list[tuple[float, float] | None] = []
-    for axis in (0, 1):
-        lo, hi = (0, 1) if axis == 0 else (2, 3)
-        olo, ohi = (2, 3) if axis == 0 else (0, 1)
-        seps = []
-        for i, pa in enumerate(parts):
-            for pb in parts[i + 1:]:
-                a, b = pa.box, pb.box
-                if min(a[ohi], b[ohi]) - max(a[olo], b[olo]) < 0.5 * min(
-                        a[ohi] - a[olo], b[ohi] - b[olo]):
-                    continue
-                first, second, gap, g = _gap_box(a, b, axis, pad=0.02)
-                if not -0.05 <= gap <= 0.3:
-                    continue
-                _, on_wall = box_classes(wall, proj, cls_img, g)
-                if on_wall > 0.2:
-                    seps.append(0.5 * (first[hi] + second[lo]))
+    for axis, (lo, hi) in enumerate(((0, 1), (2, 3))):
+        seps = [0.5 * (first[hi] + second[lo])
+                for first, second in _separated_pairs(parts, wall, proj, cls_img, axis)]
         grids.append(_regular_grid(np.asarray(seps, dtype=np.float64)))
     return tuple(grids)
+
+
+def _separated_pairs(parts: list[Opening], wall: Wall, proj: Projection,
+                     cls_img: NDArray[np.int8], axis: int, *,
+                     keep: Callable[[Box, Box], bool] | None = None,
+                     ) -> Iterator[tuple[Box, Box]]:
+    """The boxes (first, second along ``axis``) of each pair of neighbouring pieces
+    that a narrow gap showing the wall itself parts: side by side along ``u`` (a
+    mullion) for ``axis`` 0, one above the other (a transom) for 1. The pieces overlap
+    across the gap by half the shorter one, the gap is at most 0.3 m, and more than a
+    fifth of it is wall. ``keep`` (first, second) picks pairs before the gap is looked
+    at in the image."""
+    olo, ohi = (2, 3) if axis == 0 else (0, 1)
+    for i, pa in enumerate(parts):
+        for pb in parts[i + 1:]:
+            a, b = pa.box, pb.box
+            if min(a[ohi], b[ohi]) - max(a[olo], b[olo]) < 0.5 * min(
+                    a[ohi] - a[olo], b[ohi] - b[olo]):
+                continue
+            first, second, gap, g = _gap_box(a, b, axis, pad=0.02)
+            if not -0.05 <= gap <= 0.3:
+                continue
+            if keep is not None and not keep(first, second):
+                continue
+            _, on_wall = box_classes(wall, proj, cls_img, g)
+            if on_wall > 0.2:
+                yield first, second
 
 
 #: The spacings a grid of separators is sought at (metres): a mullion pitch under
@@ -606,8 +623,8 @@ def _split_on_lost_strips(op: Opening, wall: Wall, proj: Projection,
 
 
 #: A transom is a line of wall parting two stacked pieces of the same column with a gap
-#: of at most 0.3 m (as :func:`_separator_grid` finds them), seen between at least this
-#: many such pairs along the wall ...
+#: of at most 0.3 m (:func:`_separated_pairs`, as the separator grid has them), seen
+#: between at least this many such pairs along the wall ...
 TRANSOM_MIN_PAIRS = 2
 #: ... where each of the two pieces is at least this share of the pair's height: two
 #: panes, not a pane and a sliver (a ring's gap or an occluder's shadow across one pane
@@ -622,21 +639,12 @@ def _transom_lines(ops: list[Opening], wall: Wall, proj: Projection,
                    cls_img: NDArray[np.int8]) -> list[tuple[float, list[tuple[float, float]]]]:
     """The transoms seen on a wall: per line (``z``), the bottom and top of each pair of
     stacked pieces it parts (see :data:`TRANSOM_MIN_PAIRS`)."""
-    seps: list[tuple[float, float, float]] = []
-    for i, pa in enumerate(ops):
-        for pb in ops[i + 1:]:
-            a, b = pa.box, pb.box
-            if min(a[1], b[1]) - max(a[0], b[0]) < 0.5 * min(a[1] - a[0], b[1] - b[0]):
-                continue
-            first, second, gap, g = _gap_box(a, b, 1, pad=0.02)
-            if not -0.05 <= gap <= 0.3:
-                continue
-            span = second[3] - first[2]
-            if min(first[3] - first[2], second[3] - second[2]) < TRANSOM_MIN_PIECE_SHARE * span:
-                continue
-            _, on_wall = box_classes(wall, proj, cls_img, g)
-            if on_wall > 0.2:
-                seps.append((0.5 * (first[3] + second[2]), first[2], second[3]))
+    def two_panes(first: Box, second: Box) -> bool:
+        span = second[3] - first[2]
+        return min(first[3] - first[2], second[3] - second[2]) >= TRANSOM_MIN_PIECE_SHARE * span
+
+    seps = [(0.5 * (first[3] + second[2]), first[2], second[3]) for first, second
+            in _separated_pairs(ops, wall, proj, cls_img, 1, keep=two_panes)]
     if not seps:
         return []
     seps.sort()
