@@ -445,6 +445,23 @@ def test_the_obstacle_returns_lie_on_the_obstacles(occluded: Path, survey: Path)
     assert len(np.unique(keys, axis=0)) == len(p)
 
 
+def _seen_area_lost(points: np.ndarray, region, gone: np.ndarray) -> float:
+    """The share of the 0.2 m cells of a window's rectangle that held its returns and
+    hold none once the ``gone`` points are gone (0 for a window with no returns),
+    counted here cell by cell."""
+    c = np.asarray(region.rect.corners)
+    eu, ev = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0]), (c[3] - c[0]) / np.linalg.norm(
+        c[3] - c[0])
+
+    def cells(idx: np.ndarray) -> set[tuple[int, int]]:
+        return {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
+                for q in points[idx]}
+
+    before = cells(region.point_index)
+    after = cells(region.point_index[~gone[region.point_index]])
+    return 1 - len(after) / len(before) if before else 0.0
+
+
 def test_windows_are_unseen_only_when_out_of_view(survey: Path,
                                                         occluded: Path):
     info = json.loads((occluded / "scene.json").read_text(encoding="utf-8"))["stress"]
@@ -460,15 +477,7 @@ def test_windows_are_unseen_only_when_out_of_view(survey: Path,
         laspy.read(next(occluded.glob("*.las"))))
     gone = ~np.isin(a, b)
     for rid, share in lost.items():
-        r = before_truth[rid]
-        c = np.asarray(r.rect.corners)
-        eu, ev = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0]), (c[3] - c[0]) / np.linalg.norm(
-            c[3] - c[0])
-        cells = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
-                 for q in p0[r.point_index]}
-        left = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
-                for q in p0[r.point_index[~gone[r.point_index]]]}
-        assert share == pytest.approx(1 - len(left) / len(cells) if cells else 0.0, abs=1e-4)
+        assert share == pytest.approx(_seen_area_lost(p0, before_truth[rid], gone), abs=1e-4)
     before, after = load_scene(survey), load_scene(occluded)
     assert [r.id for r in after.truth.regions] == [
         r.id for r in before.truth.regions if r.id not in info["hidden_regions"]]
@@ -554,17 +563,8 @@ def test_a_window_that_lost_half_its_seen_area_is_unseen(scene: Path, tmp_path: 
     before, after = load_scene(scene), load_scene(out)
     kept = np.isin(np.arange(len(before.scan.points)), _kept_rows(scene, out))
     p0 = before.scan.points
-    expected = []
-    for r in before.truth.glass_regions:
-        c = np.asarray(r.rect.corners)
-        eu, ev = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0]), (c[3] - c[0]) / np.linalg.norm(
-            c[3] - c[0])
-        cell = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
-                for q in p0[r.point_index]}
-        left = {(int(np.floor((q - c[0]) @ eu / 0.2)), int(np.floor((q - c[0]) @ ev / 0.2)))
-                for q in p0[r.point_index[kept[r.point_index]]]}
-        if cell and 1 - len(left) / len(cell) >= 0.5:
-            expected.append(r.id)
+    expected = [r.id for r in before.truth.glass_regions
+                if _seen_area_lost(p0, r, ~kept) >= 0.5]
     assert info["hidden_regions"] == expected
     assert expected  # this seed's packets hide one of the office's windows
     assert {u.id for u in after.truth.unseen} >= set(expected)

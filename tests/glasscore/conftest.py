@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -23,3 +25,18 @@ def hole_room_file(tmp_path, hole_room):
     write_las(path, pts, intensity=np.full(len(pts), 0.5))
     (tmp_path / "room.scanner.txt").write_text(" ".join(f"{v:.6f}" for v in s))
     return path
+
+
+@pytest.fixture(scope="session")
+def ring_hall(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ring64 suite's hall_ring_s1: a curtain wall of three rows of panes 7 m in
+    front of a 64-ring lidar, whose rings lie about 0.25 m apart on it (its lower
+    transom is 8 cm high), with the optical glass of the measured wall; what the panes
+    mirror and what lies behind them is too far to return, so near normal incidence
+    most bins hold the pane's return alone."""
+    from glasscore.evaluation.simulate import build_scene, write_scene_folder
+
+    d = tmp_path_factory.mktemp("ring_hall") / "hall"
+    write_scene_folder(build_scene("hall", seed=1), d, pattern="ring64", step_deg=0.6,
+                       physics="real-glass-64", seed=1)
+    return d

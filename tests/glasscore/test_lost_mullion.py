@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import laspy
 import numpy as np
 import pytest
+
+from tests.glasscore.scenes import read_scene
 
 
 @pytest.fixture(scope="module")
@@ -43,17 +44,11 @@ def _pane_pair(regions, scanner):
 
 def test_a_lost_packet_over_a_mullion_leaves_two_panes(hall: Path):
     from glasscore.evaluation.matching import rect_iou
-    from glasscore.evaluation.truth import load_truth, scene_tree
-    from glasscore.io import read_sidecar_scanner
     from glasscore.pipeline import detect
 
-    scan = next(hall.glob("*.la[sz]"))
-    scanner = read_sidecar_scanner(scan)
-    las = laspy.read(scan)
-    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
-    truth = load_truth(hall / "truth", pts, scanner=scanner, scene="hall",
-                       tree=scene_tree(pts))
-    a, b, mid = _pane_pair(truth.regions, scanner)
+    s = read_scene(hall, "hall")
+    pts, scanner = s.points, s.scanner
+    a, b, mid = _pane_pair(s.truth.regions, scanner)
     # every ring loses the azimuth columns of one packet (16 columns of 0.3 degrees),
     # centred on the mullion: half a pane's width or more at this range
     rel = pts - scanner
@@ -63,9 +58,8 @@ def test_a_lost_packet_over_a_mullion_leaves_two_panes(hall: Path):
     keep = np.abs(off) > 8 * 0.3
     band_m = 2 * np.radians(8 * 0.3) * np.linalg.norm((mid - scanner)[:2])
     assert band_m > 0.25 * min(a.rect.width_m, b.rect.width_m)
-    intensity = np.asarray(las.intensity, dtype=np.float64)[keep] / 65535.0
-    result = detect(pts[keep], scanner=scanner, intensity=intensity,
-                    return_number=np.asarray(las.return_number)[keep])
+    result = detect(pts[keep], scanner=scanner, intensity=s.intensity[keep],
+                    return_number=s.return_number[keep])
     best = [max((rect_iou(w.corners, r.rect) for w in result.windows), default=0.0)
             for r in (a, b)]
     assert min(best) >= 0.5, f"IoU of the two panes' best windows: {best}"

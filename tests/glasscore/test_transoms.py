@@ -6,39 +6,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import laspy
 import numpy as np
-import pytest
+
+from tests.glasscore.scenes import read_scene
 
 
-@pytest.fixture(scope="module")
-def hall(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The ring64 suite's hall_ring_s1: a curtain wall of three rows of panes 7 m in
-    front of a 64-ring lidar, whose rings lie about 0.25 m apart on it; the lower
-    transom is 8 cm high."""
-    from glasscore.evaluation.simulate import build_scene, write_scene_folder
-
-    d = tmp_path_factory.mktemp("transoms") / "hall"
-    write_scene_folder(build_scene("hall", seed=1), d, pattern="ring64", step_deg=0.6,
-                       physics="real-glass-64", seed=1)
-    return d
-
-
-def test_stacked_panes_stay_two_windows(hall: Path):
+def test_stacked_panes_stay_two_windows(ring_hall: Path):
+    """The ``ring_hall`` fixture's lower transom, 8 cm high, falls between two rings in
+    most columns."""
     from glasscore.evaluation.matching import rect_iou
-    from glasscore.evaluation.truth import load_truth, scene_tree
-    from glasscore.io import read_sidecar_scanner
     from glasscore.pipeline import detect
 
-    scan = next(hall.glob("*.la[sz]"))
-    scanner = read_sidecar_scanner(scan)
-    las = laspy.read(scan)
-    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)
-    truth = load_truth(hall / "truth", pts, scanner=scanner, scene="hall",
-                       tree=scene_tree(pts))
-    result = detect(pts, scanner=scanner, intensity=np.asarray(las.intensity) / 65535.0,
-                    return_number=np.asarray(las.return_number))
-    panes = [r for r in truth.glass_regions if r.kind == "curtain_wall_pane"]
+    s = read_scene(ring_hall, "hall")
+    result = detect(s.points, scanner=s.scanner, intensity=s.intensity,
+                    return_number=s.return_number)
+    panes = [r for r in s.truth.glass_regions if r.kind == "curtain_wall_pane"]
     # pairs of panes one above the other in the same column
     stacked = [(a, b) for a in panes for b in panes
                if a.rect.center[2] < b.rect.center[2]
