@@ -105,7 +105,17 @@ def _snapped(step: float, points_per_px: float, /) -> float:
 
 #: A row of the grid is empty where it holds less than this share of the median row's
 #: points; such a row between two full ones is a gap between a ring lidar's rings.
-EMPTY_ROW_SHARE = 0.05
+#: Rows between rings are seldom quite empty: clutter within a metre turns the beams'
+#: offsets from the optical centre into elevations between the rings (2-26 % of a full
+#: row on the shared XT32 room, see :func:`auto_grid`), and a frame whose points are
+#: placed from the sensor's pose at each moment (a de-skewed frame of a walking sensor,
+#: the ``motion`` stress) moves each return off its ring's cone by up to ``v t / r``
+#: (15-47 % of a full row in the ring64 hall at 1 m/s). At 0.05 such rows counted as
+#: full, the bins stayed square, and a square row without a ring read as rays through
+#: every wall (hall_ring_s2: no window of 34). A full row of a scan without rings holds
+#: at least half the median's rays (bins 1.75 ray rows high hold one or two), so 0.3
+#: keeps clear of both.
+EMPTY_ROW_SHARE = 0.3
 #: Growth of the elevation step per try, and how far it may grow (times the isotropic
 #: bin): the rings of 32-128-ring sensors lie 1-3 times their azimuth step apart.
 ROW_GROWTH = 1.08
