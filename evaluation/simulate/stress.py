@@ -50,7 +50,12 @@ come from real scans:
   keeps the turn's start, as a frame's timestamp is its first column's. Every point's
   time comes from its azimuth around the scanner, so a TLS scene is skewed as if a
   10 Hz sensor had taken its pattern. A mobile run has its motion in its trajectory
-  and is refused.
+  and is refused. The shift is applied to the returns a still sensor got, so seen from
+  the scanner file's position each return also leaves its ring's cone, by up to
+  ``v t / r``. A frame not de-skewed would keep its rings' elevations exact (the
+  sensor reports its own beam angles); a de-skewed frame, whose points are placed from
+  the sensor's pose at each moment, smears them so. The stress stands for both: the
+  bent walls of the one, the smeared rings of the other.
 - **Per-channel azimuth offsets** (``azimuth-offsets``): the scene simulated again, with
   the same layout, physics and noise seed, by the QT64 with each channel's own
   azimuth offset (pattern ``ring64-offsets``,
