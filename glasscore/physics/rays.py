@@ -356,6 +356,9 @@ def classify(points: NDArray[np.float64], scanner: NDArray[np.float64], proj: Pr
         on_px = on_px & ~panes
     through = through & ~lost_returns(through, n_all, pix_wall, covered, proj.height,
                                       proj.width)
+    hidden = behind_sparse_front(through, front, n_all, pix_wall, proj.height, proj.width)
+    through = through & ~hidden
+    front = front | hidden
     return Classes(pix_wall=pix_wall, point_cls=cls, n_all=n_all, through=through,
                    front=front, on_px=on_px, n_behind=n_behind, dim_on=dim_on,
                    near_normal=near_normal)
@@ -474,6 +477,51 @@ def _mostly(part: NDArray[np.bool_], whole: NDArray[np.bool_], /) -> NDArray[np.
     n_whole = np.asarray(cv2.boxFilter(whole.astype(np.float32), -1, (side, side),
                                        normalize=False, borderType=cv2.BORDER_CONSTANT))
     return np.asarray(n_part >= 0.5 * np.maximum(n_whole, 1.0))
+
+
+def behind_sparse_front(through: NDArray[np.bool_], front: NDArray[np.bool_],
+                        n_all: NDArray[np.int32], pix_wall: NDArray[np.int16], height: int,
+                        width: int, /) -> NDArray[np.bool_]:
+    """Through bins without a return (H * W,) inside the shadow of a near surface that
+    kept a return in only some of its bins: no rays that went through the wall.
+
+    A cloud thinned after the scan keeps about one point per cell of the thinning's size
+    on every surface, whatever its range, while a bin's footprint shrinks with the
+    range: a bin of 0.35 degrees is 1.2 cm across at 2 m, and a surface there keeps a
+    point in a few of the bins a 5 cm cell covers. A near occluder, a column or a table
+    in front of a window, is then a scatter of bins with one or two returns among empty
+    ones (of the 4250 bins of the realistic hall whose clean scan sees something in
+    front of its curtain wall, 196 are empty once thinned to 5 cm, 165 of them read as
+    rays through). Across a column standing in front of a mullion they joined the panes
+    on both sides into one opening. An empty bin whose nearest bins with returns along
+    its row, or along its column, are both in front of the wall and at most
+    ``LOST_RUN_BINS`` apart lies inside the occluder's outline, and its ray met the
+    occluder too: it is read as in front. Beside an occluder, where the bins on one
+    side are the window's, it stays through. (Asked instead whether most of the bins
+    with returns in the box of ``2 * LOST_RUN_BINS + 1`` around it were in front, the
+    ring64 halls lost three windows, whose bins are 0.2-0.3 m across on their curtain
+    walls.)
+    """
+    h, w = height, width
+    out = np.zeros(h * w, dtype=bool)
+    if h * w == 0:
+        return out
+    na = n_all.reshape(h, w)
+    empty = through.reshape(h, w) & (na == 0)
+    if not empty.any():
+        return out
+    known = (pix_wall.reshape(h, w) >= 0) & (na > 0)
+    fr = front.reshape(h, w) & known
+    hidden = np.zeros((h, w), dtype=bool)
+    for k, f in ((known, fr), (known.T, fr.T)):
+        before, after = _nearest_known(k)
+        n = k.shape[1]
+        rows = np.arange(k.shape[0])[:, None]
+        inside = ((before >= 0) & (after < n) & (after - before - 1 <= LOST_RUN_BINS)
+                  & f[rows, np.maximum(before, 0)] & f[rows, np.minimum(after, n - 1)])
+        hidden |= inside if k is known else inside.T
+    out[:] = (empty & hidden).reshape(-1)
+    return out
 
 
 def lost_returns(through: NDArray[np.bool_], n_all: NDArray[np.int32],
