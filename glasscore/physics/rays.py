@@ -503,25 +503,24 @@ def behind_sparse_front(through: NDArray[np.bool_], front: NDArray[np.bool_],
     walls.)
     """
     h, w = height, width
-    out = np.zeros(h * w, dtype=bool)
-    if h * w == 0:
-        return out
     na = n_all.reshape(h, w)
     empty = through.reshape(h, w) & (na == 0)
     if not empty.any():
-        return out
+        return np.zeros(h * w, dtype=bool)
     known = (pix_wall.reshape(h, w) >= 0) & (na > 0)
     fr = front.reshape(h, w) & known
-    hidden = np.zeros((h, w), dtype=bool)
-    for k, f in ((known, fr), (known.T, fr.T)):
-        before, after = _nearest_known(k)
-        n = k.shape[1]
-        rows = np.arange(k.shape[0])[:, None]
-        inside = ((before >= 0) & (after < n) & (after - before - 1 <= LOST_RUN_BINS)
-                  & f[rows, np.maximum(before, 0)] & f[rows, np.minimum(after, n - 1)])
-        hidden |= inside if k is known else inside.T
-    out[:] = (empty & hidden).reshape(-1)
-    return out
+    inside = _between_front(known, fr) | _between_front(known.T, fr.T).T
+    return (empty & inside).reshape(-1)
+
+
+def _between_front(known: NDArray[np.bool_], front: NDArray[np.bool_], /) -> NDArray[np.bool_]:
+    """Per bin of an (H, W) image: the nearest ``known`` bins before and after it in
+    its row are both ``front`` and at most ``LOST_RUN_BINS`` bins apart."""
+    before, after = _nearest_known(known)
+    n = known.shape[1]
+    rows = np.arange(known.shape[0])[:, None]
+    return ((before >= 0) & (after < n) & (after - before - 1 <= LOST_RUN_BINS)
+            & front[rows, np.maximum(before, 0)] & front[rows, np.minimum(after, n - 1)])
 
 
 def lost_returns(through: NDArray[np.bool_], n_all: NDArray[np.int32],
